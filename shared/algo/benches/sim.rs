@@ -1,0 +1,3 @@
+//! criterion benchmarks: sim (filled in by the issue that owns it).
+#![allow(missing_docs)]
+fn main() {}

@@ -1,0 +1,2 @@
+//! Balkcom–Mason time-optimal trajectories for a bounded-wheel-speed differential drive
+//! (filled in by issue 2 §4).

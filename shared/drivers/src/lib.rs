@@ -1,0 +1,1 @@
+//! lodestar-drivers: device protocols (filled in by issue 7).
