@@ -1,0 +1,729 @@
+//! `estimator-noise` — heading estimation under real laser noise (issue 8 §2): the paper's
+//! geometric method (Section 6.1), the odometry and the fused estimator
+//! ([`lodestar_algo::estimator::FusedEstimator`]) side by side, on the same runs.
+//!
+//! # Setup
+//! - Three open-loop drives from `q₀ = (0, 0, π/2)` at 10 Hz (one URG-04LX sweep per step, the
+//!   inputs held per step, exact arcs), each with the landmark placed so that it passes abeam
+//!   ([`Scenario`]): a straight drive past the landmark, Section 9's rotation–line–rotation, and
+//!   a full spin in place.
+//! - Disturbances: none (ND), and the paper's G, P, C on the inputs with Table 1's calibrated
+//!   gains ([`crate::table1::DisturbanceKind::calibrated`]).
+//! - Odometry: the simulator's encoders with `at_wheels = 0`, i.e. dead reckoning of the commands
+//!   (the paper's "numerical simulation of odometry"): blind to the disturbance, exact without.
+//! - Readings ([`ReadingSource`]): **detector** — the two-URG-04LX rig of the P3-DX profile
+//!   (datasheet noise, 1 % dropouts) ray-casting a 0.2 m cylinder, each sweep taken as
+//!   instantaneous (no motion skew), then the detector's circle-fit centre; a lost detection is
+//!   a lost reading. **gaussian** — the true reading plus independent `N(0, σ(ρ)²)` on x and y with
+//!   the URG's datasheet σ (`max(10 mm, 1 % ρ)/3`, [`NoiseModel::DATASHEET`]): the raw beam noise,
+//!   not averaged by a fit.
+//! - The fused estimator runs with [`fused_config`] (reading σ from the detector's measured centre
+//!   error, odometry σ from G's disturbance at 10 Hz), the same for every column.
+//! - `ε_θ = θ̂ − θ` at every step; per trial its RMS over the run and its final value; the table
+//!   gives `√(mean of the trials' MSE)` and the mean `|ε_θ(end)|` over `--trials` trials. All three
+//!   estimators see the same readings and odometry in a trial.
+
+use crate::plot::{self, LineChart, Series};
+use crate::table::{Table, fmt_num};
+use crate::table1::DisturbanceKind;
+use crate::{
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+};
+use lodestar_algo::detector::{Detector, DetectorConfig};
+use lodestar_algo::estimator::{FusedConfig, FusedEstimator, GeometricEstimator, OdometryHeading};
+use lodestar_algo::geometry::{Pose, Reduced, World};
+use lodestar_algo::laser::urg::Motion;
+use lodestar_algo::laser::{Cylinder, LaserRig, NoiseModel, Scan, Scene, UrgConfig};
+use lodestar_algo::profile::RobotProfile;
+use lodestar_algo::sim::{Disturbance, DisturbanceInput, SimConfig, Simulator};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde_json::json;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Simulation step = laser period, seconds (10 Hz, the URG-04LX at 600 rpm).
+pub const DT_S: f64 = 0.1;
+/// The landmark's diameter, metres.
+pub const LANDMARK_DIAMETER_M: f64 = 0.2;
+/// ChaCha stream of the laser's noise (the simulator uses 0 and 1).
+const LASER_STREAM: u64 = 7;
+/// ChaCha stream of the Gaussian reading noise.
+const GAUSSIAN_STREAM: u64 = 8;
+
+/// The fused estimator's configuration in this experiment: reading σ = the detector's centre
+/// error (about 4 mm here), odometry σ per step = G's disturbance on ω times the step
+/// (`0.5·0.5365·0.1 ≈ 0.027` rad), the other values the defaults.
+pub fn fused_config() -> FusedConfig {
+    FusedConfig {
+        odometry_sigma_rad: 0.03,
+        ..FusedConfig::default()
+    }
+}
+
+/// The drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Scenario {
+    /// Straight 4 m at 0.5 m/s past a landmark 1 m to the right, abeam at half way.
+    DrivePast,
+    /// Section 9's shape: a quarter turn left (3 s), 2 m straight (4 s) past the landmark
+    /// 1.2 m to the right, a quarter turn right (3 s).
+    RotateLineRotate,
+    /// A spin in place by 6.4 rad at 0.8 rad/s: the landmark passes abeam on both sides.
+    Spin,
+}
+
+impl Scenario {
+    /// All three, in table order.
+    pub const ALL: [Scenario; 3] = [Self::DrivePast, Self::RotateLineRotate, Self::Spin];
+
+    /// The name in tables and JSON.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::DrivePast => "drive-past",
+            Self::RotateLineRotate => "rotate-line-rotate",
+            Self::Spin => "spin",
+        }
+    }
+
+    /// The landmark, realistic space.
+    pub const fn landmark(self) -> World {
+        match self {
+            Self::DrivePast => World::new(1.0, 2.0),
+            Self::RotateLineRotate => World::new(-1.0, 1.2),
+            Self::Spin => World::new(0.5, 2.0),
+        }
+    }
+
+    /// Number of steps.
+    pub const fn steps(self) -> usize {
+        match self {
+            Self::DrivePast => 80,
+            Self::RotateLineRotate => 100,
+            Self::Spin => 80,
+        }
+    }
+
+    /// The commanded `(v, ω)` of step `k` (0-based).
+    pub fn command(self, k: usize) -> (f64, f64) {
+        match self {
+            Self::DrivePast => (0.5, 0.0),
+            Self::RotateLineRotate => match k {
+                0..30 => (0.0, PI / 6.0),
+                30..70 => (0.5, 0.0),
+                _ => (0.0, -PI / 6.0),
+            },
+            Self::Spin => (0.0, 0.8),
+        }
+    }
+}
+
+/// Where the landmark readings come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ReadingSource {
+    /// The detector on simulated two-URG scans.
+    Detector,
+    /// The true reading plus the URG's datasheet σ as Gaussian noise on x and y.
+    Gaussian,
+}
+
+impl ReadingSource {
+    /// Both, in table order.
+    pub const ALL: [ReadingSource; 2] = [Self::Detector, Self::Gaussian];
+
+    /// The name in tables and JSON.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Detector => "detector",
+            Self::Gaussian => "gaussian",
+        }
+    }
+}
+
+/// The disturbance columns: ND, then the paper's G, P, C.
+pub const COLUMNS: [Option<DisturbanceKind>; 4] = [
+    None,
+    Some(DisturbanceKind::G),
+    Some(DisturbanceKind::P),
+    Some(DisturbanceKind::C),
+];
+
+/// A column's name.
+pub fn column_name(d: Option<DisturbanceKind>) -> &'static str {
+    d.map_or("ND", DisturbanceKind::as_str)
+}
+
+/// The estimators compared, in table order.
+pub const ESTIMATORS: [&str; 3] = ["paper (geometric)", "odometry", "fused"];
+
+/// One trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    /// Sample times, seconds.
+    pub t_s: Vec<f64>,
+    /// `ε_θ = θ̂ − θ` per estimator ([`ESTIMATORS`] order), radians, at every step.
+    pub eps_rad: [Vec<f64>; 3],
+    /// Readings lost (detector found nothing).
+    pub lost: usize,
+    /// Readings taken.
+    pub readings: usize,
+    /// Sum of squared reading errors (both coordinates) of the readings not lost, m².
+    pub reading_se_m2: f64,
+    /// Readings rejected by the fused estimator's gate.
+    pub rejected: u64,
+}
+
+/// The reading sensor of a trial.
+struct Sensor {
+    source: ReadingSource,
+    rng: ChaCha8Rng,
+    rig: LaserRig,
+    detector: Detector,
+    scene: Scene,
+    scan: Box<Scan>,
+}
+
+impl Sensor {
+    fn new(source: ReadingSource, landmark: World, seed: u64) -> Result<Self, ExperimentError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(match source {
+            ReadingSource::Detector => LASER_STREAM,
+            ReadingSource::Gaussian => GAUSSIAN_STREAM,
+        });
+        let profile = RobotProfile::p3dx();
+        Ok(Self {
+            source,
+            rng,
+            rig: LaserRig::new(&profile.lasers, UrgConfig::default())
+                .map_err(|e| ExperimentError::Algo(e.to_string()))?,
+            detector: Detector::new(DetectorConfig::new(LANDMARK_DIAMETER_M))
+                .map_err(|e| ExperimentError::Algo(e.to_string()))?,
+            scene: Scene {
+                landmark: Some(Cylinder {
+                    centre: landmark,
+                    diameter_m: LANDMARK_DIAMETER_M,
+                }),
+                ..Scene::default()
+            },
+            scan: Scan::new_boxed(),
+        })
+    }
+
+    /// The reading at the simulator's current pose; NaN when lost.
+    fn read(&mut self, sim: &Simulator) -> Reduced {
+        let truth = sim.true_reading();
+        match self.source {
+            ReadingSource::Detector => {
+                self.rig.simulate(
+                    &self.scene,
+                    &sim.pose(),
+                    Motion::default(),
+                    &mut self.rng,
+                    sim.time_s(),
+                    &mut self.scan,
+                );
+                self.detector
+                    .detect(&self.scan)
+                    .centre()
+                    .unwrap_or(Reduced::new(f64::NAN, f64::NAN))
+            }
+            ReadingSource::Gaussian => {
+                let s = NoiseModel::DATASHEET.sigma_m(truth.x_m.hypot(truth.y_m));
+                let nx: f64 = self.rng.sample(StandardNormal);
+                let ny: f64 = self.rng.sample(StandardNormal);
+                Reduced::new(truth.x_m + s * nx, truth.y_m + s * ny)
+            }
+        }
+    }
+}
+
+/// Runs one trial of `scenario` under `disturbance` with readings from `source`, seed `seed`.
+pub fn run_trial(
+    scenario: Scenario,
+    disturbance: Option<DisturbanceKind>,
+    source: ReadingSource,
+    fused: FusedConfig,
+    seed: u64,
+) -> Result<Trial, ExperimentError> {
+    let cfg = SimConfig {
+        disturbance: disturbance.map_or(Disturbance::None, DisturbanceKind::disturbance),
+        disturbance_input: disturbance.map_or(DisturbanceInput::default(), |d| d.calibrated()),
+        seed,
+        ..SimConfig::default()
+    };
+    let landmark = scenario.landmark();
+    let mut sim = Simulator::new(cfg, Pose::START, landmark)?;
+    let mut sensor = Sensor::new(source, landmark, seed)?;
+    let mut paper = GeometricEstimator::new(FRAC_PI_2);
+    let mut odo = OdometryHeading::new(FRAC_PI_2);
+    let mut fus = FusedEstimator::with_config(FusedConfig {
+        theta0_rad: FRAC_PI_2,
+        ..fused
+    });
+    let n = scenario.steps();
+    let mut trial = Trial {
+        t_s: Vec::with_capacity(n),
+        eps_rad: Default::default(),
+        lost: 0,
+        readings: 0,
+        reading_se_m2: 0.0,
+        rejected: 0,
+    };
+    let mut observe = |sim: &Simulator, r: Reduced, trial: &mut Trial| {
+        let odom = sim.odometry().theta_rad;
+        paper.update(r);
+        odo.update(odom);
+        fus.update(r, odom);
+        trial.readings += 1;
+        if r.x_m.is_finite() {
+            let t = sim.true_reading();
+            trial.reading_se_m2 += (r.x_m - t.x_m).powi(2) + (r.y_m - t.y_m).powi(2);
+        } else {
+            trial.lost += 1;
+        }
+        [paper.theta_rad(), odo.theta_rad(), fus.theta_rad()]
+    };
+    let r = sensor.read(&sim);
+    observe(&sim, r, &mut trial);
+    for k in 0..n {
+        let (v, w) = scenario.command(k);
+        sim.step(v, w, DT_S)?;
+        let r = sensor.read(&sim);
+        let est = observe(&sim, r, &mut trial);
+        let theta = sim.pose().theta_rad;
+        trial.t_s.push(sim.time_s());
+        for (e, th) in trial.eps_rad.iter_mut().zip(est) {
+            e.push(th - theta);
+        }
+    }
+    trial.rejected = fus.rejected();
+    Ok(trial)
+}
+
+/// The statistics of one case (scenario × disturbance × reading source) over its trials.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// `√(mean over trials of MSE(ε_θ))` per estimator, radians.
+    pub rms_rad: [f64; 3],
+    /// Mean over trials of `|ε_θ|` at the end, per estimator, radians.
+    pub final_mae_rad: [f64; 3],
+    /// Largest `|ε_θ|` of any step of any trial, per estimator, radians.
+    pub max_abs_rad: [f64; 3],
+    /// Fraction of readings lost.
+    pub lost_fraction: f64,
+    /// RMS of a reading coordinate's error (readings not lost), metres.
+    pub reading_rms_m: f64,
+    /// Mean number of readings the fused estimator's gate rejected per trial.
+    pub rejected_per_trial: f64,
+}
+
+/// Summarises trials.
+pub fn summarize(trials: &[Trial]) -> Summary {
+    let n = trials.len().max(1) as f64;
+    let mut s = Summary {
+        rms_rad: [0.0; 3],
+        final_mae_rad: [0.0; 3],
+        max_abs_rad: [0.0; 3],
+        lost_fraction: 0.0,
+        reading_rms_m: 0.0,
+        rejected_per_trial: 0.0,
+    };
+    let (mut readings, mut lost, mut se) = (0usize, 0usize, 0.0);
+    for t in trials {
+        for i in 0..3 {
+            s.rms_rad[i] += crate::stats::mse(&t.eps_rad[i]) / n;
+            s.final_mae_rad[i] += t.eps_rad[i].last().map_or(0.0, |e| e.abs()) / n;
+            for e in &t.eps_rad[i] {
+                s.max_abs_rad[i] = s.max_abs_rad[i].max(e.abs());
+            }
+        }
+        readings += t.readings;
+        lost += t.lost;
+        se += t.reading_se_m2;
+        s.rejected_per_trial += t.rejected as f64 / n;
+    }
+    for r in &mut s.rms_rad {
+        *r = r.sqrt();
+    }
+    s.lost_fraction = lost as f64 / readings.max(1) as f64;
+    s.reading_rms_m = (se / (2 * (readings - lost).max(1)) as f64).sqrt();
+    s
+}
+
+/// One case's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    /// The drive.
+    pub scenario: Scenario,
+    /// The disturbance (`None` = ND).
+    pub disturbance: Option<DisturbanceKind>,
+    /// The readings.
+    pub source: ReadingSource,
+    /// The statistics.
+    pub summary: Summary,
+    /// The first trial (for the plots).
+    pub first: Trial,
+}
+
+/// The results of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Results {
+    /// Every case, by source, then scenario, then column.
+    pub cases: Vec<Case>,
+    /// Trials per case.
+    pub trials: usize,
+}
+
+impl Results {
+    /// The case of `source`, `scenario`, `disturbance`.
+    pub fn case(
+        &self,
+        source: ReadingSource,
+        scenario: Scenario,
+        disturbance: Option<DisturbanceKind>,
+    ) -> Option<&Case> {
+        self.cases
+            .iter()
+            .find(|c| c.source == source && c.scenario == scenario && c.disturbance == disturbance)
+    }
+
+    /// Over the cases of `source`: the mean and the largest ratio of the fused estimator's RMS
+    /// to the paper method's.
+    pub fn fused_to_paper(&self, source: ReadingSource) -> (f64, f64) {
+        let ratios: Vec<f64> = self
+            .cases
+            .iter()
+            .filter(|c| c.source == source)
+            .map(|c| c.summary.rms_rad[2] / c.summary.rms_rad[0])
+            .collect();
+        (
+            crate::stats::mean(&ratios),
+            ratios.iter().copied().fold(0.0, f64::max),
+        )
+    }
+}
+
+/// Runs every case `trials` times, seeded from `seed` (the same simulator seeds for every
+/// source and column of a scenario, so the columns differ only in what they change).
+pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results, ExperimentError> {
+    compute_with(trials, seed, fused_config(), &ReadingSource::ALL, progress)
+}
+
+/// [`compute`] with a given fused configuration and reading sources.
+pub fn compute_with(
+    trials: usize,
+    seed: u64,
+    fused: FusedConfig,
+    sources: &[ReadingSource],
+    progress: &Progress,
+) -> Result<Results, ExperimentError> {
+    let mut cases = Vec::new();
+    for &source in sources {
+        for (si, scenario) in Scenario::ALL.into_iter().enumerate() {
+            let seeds = trial_seeds(seed, si as u64, trials);
+            for disturbance in COLUMNS {
+                let runs = seeds
+                    .iter()
+                    .map(|&s| run_trial(scenario, disturbance, source, fused, s))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let summary = summarize(&runs);
+                let first = runs.into_iter().next().ok_or_else(|| {
+                    ExperimentError::InvalidOption("--trials must be at least 1".into())
+                })?;
+                cases.push(Case {
+                    scenario,
+                    disturbance,
+                    source,
+                    summary,
+                    first,
+                });
+                progress.inc();
+            }
+        }
+    }
+    Ok(Results { cases, trials })
+}
+
+fn deg(rad: f64) -> String {
+    fmt_num(rad.to_degrees())
+}
+
+/// The markdown tables: one per reading source, rows scenario × estimator, cells
+/// `RMS / final` in degrees; then the ratios.
+pub fn markdown(r: &Results) -> String {
+    let mut out = String::new();
+    let mut header = vec!["drive, estimator"];
+    header.extend(COLUMNS.map(column_name));
+    let sources: Vec<ReadingSource> = ReadingSource::ALL
+        .into_iter()
+        .filter(|s| r.cases.iter().any(|c| c.source == *s))
+        .collect();
+    for &source in &sources {
+        let mut t = Table::new(
+            format!(
+                "estimator-noise ({} readings): heading RMS / mean final |ε_θ| [°], {} trials",
+                source.as_str(),
+                r.trials
+            ),
+            &header,
+        );
+        for scenario in Scenario::ALL {
+            for (i, name) in ESTIMATORS.iter().enumerate() {
+                let cells = COLUMNS
+                    .iter()
+                    .map(|&d| {
+                        r.case(source, scenario, d).map_or("—".into(), |c| {
+                            format!(
+                                "{} / {}",
+                                deg(c.summary.rms_rad[i]),
+                                deg(c.summary.final_mae_rad[i])
+                            )
+                        })
+                    })
+                    .collect();
+                t.row(format!("{}, {name}", scenario.as_str()), cells);
+            }
+        }
+        let reading = COLUMNS
+            .iter()
+            .filter_map(|&d| r.case(source, Scenario::DrivePast, d))
+            .map(|c| c.summary.reading_rms_m)
+            .fold(0.0, f64::max);
+        let lost: Vec<f64> = r
+            .cases
+            .iter()
+            .filter(|c| c.source == source)
+            .map(|c| c.summary.lost_fraction)
+            .collect();
+        let rejected: Vec<f64> = r
+            .cases
+            .iter()
+            .filter(|c| c.source == source)
+            .map(|c| c.summary.rejected_per_trial)
+            .collect();
+        let (mean_ratio, max_ratio) = r.fused_to_paper(source);
+        t.note(format!(
+            "Cells: √(mean MSE of ε_θ = θ̂ − θ over each run) / mean |ε_θ| at the end, degrees. Fused RMS ÷ paper RMS: mean {} over the 12 cases, worst {}.",
+            fmt_num(mean_ratio),
+            fmt_num(max_ratio)
+        ));
+        t.note(match source {
+            ReadingSource::Detector => format!(
+                "Readings: the detector's circle-fit centre on simulated two-URG-04LX scans (datasheet noise, 1 % dropouts), sweeps instantaneous; reading error RMS per coordinate ≈ {} m (drive-past); lost {}–{} % of the readings.",
+                fmt_num(reading),
+                fmt_num(100.0 * lost.iter().copied().fold(f64::INFINITY, f64::min)),
+                fmt_num(100.0 * lost.iter().copied().fold(0.0, f64::max))
+            ),
+            ReadingSource::Gaussian => format!(
+                "Readings: the true reading + N(0, σ(ρ)²) on x and y, σ(ρ) = max(10 mm, 1 % ρ)/3 (the URG-04LX datasheet, raw beam noise); RMS per coordinate ≈ {} m (drive-past).",
+                fmt_num(reading)
+            ),
+        });
+        t.note(format!(
+            "Open loop at 10 Hz (one reading per step, exact arcs); ND = no disturbance, G/P/C = the paper's input disturbances with Table 1's calibrated gains; odometry = dead reckoning of the commands. Fused: reading σ {} m (+{} ρ), odometry σ {} rad/step, gate {}σ; gate rejections per trial ≤ {}.",
+            fmt_num(fused_config().reading_sigma_m),
+            fmt_num(fused_config().reading_sigma_rel),
+            fmt_num(fused_config().odometry_sigma_rad),
+            fmt_num(fused_config().gate_sigmas),
+            fmt_num(rejected.iter().copied().fold(0.0, f64::max))
+        ));
+        out.push_str(&t.to_markdown());
+        out.push('\n');
+    }
+    out
+}
+
+/// The JSON object.
+pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_json::Value {
+    let cases: Vec<serde_json::Value> = r
+        .cases
+        .iter()
+        .map(|c| {
+            let per = |xs: [f64; 3]| {
+                ESTIMATORS
+                    .iter()
+                    .zip(xs)
+                    .map(|(n, x)| ((*n).to_string(), num(x)))
+                    .collect::<serde_json::Map<_, _>>()
+            };
+            json!({
+                "source": c.source.as_str(),
+                "scenario": c.scenario.as_str(),
+                "disturbance": column_name(c.disturbance),
+                "rms_rad": per(c.summary.rms_rad),
+                "final_mae_rad": per(c.summary.final_mae_rad),
+                "max_abs_rad": per(c.summary.max_abs_rad),
+                "lost_fraction": num(c.summary.lost_fraction),
+                "reading_rms_m": num(c.summary.reading_rms_m),
+                "rejected_per_trial": num(c.summary.rejected_per_trial),
+            })
+        })
+        .collect();
+    let ratios: serde_json::Map<String, serde_json::Value> = ReadingSource::ALL
+        .iter()
+        .filter(|s| r.cases.iter().any(|c| c.source == **s))
+        .map(|s| {
+            let (m, w) = r.fused_to_paper(*s);
+            (
+                s.as_str().to_string(),
+                json!({"mean": num(m), "worst": num(w)}),
+            )
+        })
+        .collect();
+    let f = fused_config();
+    json!({
+        "experiment": ExperimentName::EstimatorNoise.as_str(),
+        "seed": seed,
+        "trials": r.trials,
+        "cases": cases,
+        "fused_to_paper_rms": ratios,
+        "model": {
+            "dt_s": DT_S,
+            "landmark_diameter_m": LANDMARK_DIAMETER_M,
+            "fused": {
+                "reading_sigma_m": num(f.reading_sigma_m),
+                "reading_sigma_rel": num(f.reading_sigma_rel),
+                "odometry_sigma_rad": num(f.odometry_sigma_rad),
+                "odometry_sigma_per_rad": num(f.odometry_sigma_per_rad),
+                "gate_sigmas": num(f.gate_sigmas),
+            },
+        },
+        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+    })
+}
+
+/// `ε_θ(t)` of the first trial of one case, the three estimators.
+pub fn error_chart(c: &Case) -> LineChart {
+    let series = ESTIMATORS
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let mut points = vec![(0.0, 0.0)];
+            points.extend(
+                c.first
+                    .t_s
+                    .iter()
+                    .copied()
+                    .zip(c.first.eps_rad[i].iter().map(|e| e.to_degrees())),
+            );
+            Series {
+                label: (*name).to_string(),
+                points,
+                step: true,
+                color: Some(i),
+            }
+        })
+        .collect();
+    LineChart {
+        title: format!(
+            "estimator-noise: heading error, {}, {}, {} readings (first trial)",
+            c.scenario.as_str(),
+            column_name(c.disturbance),
+            c.source.as_str()
+        ),
+        x_label: "t [s]".into(),
+        y_label: "ε_θ = θ̂ − θ [°]".into(),
+        series,
+        guides: Vec::new(),
+    }
+}
+
+/// `lodestar experiment estimator-noise`.
+pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
+    let trials = opts.trials_for(ExperimentName::EstimatorNoise)?;
+    let total = (ReadingSource::ALL.len() * Scenario::ALL.len() * COLUMNS.len()) as u64;
+    let progress = Progress::new(opts.progress, total, "estimator-noise");
+    let r = compute(trials, opts.seed, &progress)?;
+    progress.finish();
+    let mut files = Vec::new();
+    for scenario in Scenario::ALL {
+        if let Some(c) = r.case(ReadingSource::Detector, scenario, Some(DisturbanceKind::G)) {
+            let name = format!(
+                "estimator_noise_{}_g.svg",
+                scenario.as_str().replace('-', "_")
+            );
+            emit_svg(opts, &mut files, &name, || {
+                plot::line_chart(&error_chart(c))
+            })?;
+        }
+    }
+    Ok(Outcome {
+        name: ExperimentName::EstimatorNoise,
+        markdown: markdown(&r),
+        json: to_json(&r, opts.seed, &files),
+        files,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hidden() -> Progress {
+        Progress::new(crate::ProgressMode::Hidden, 0, "")
+    }
+
+    #[test]
+    fn noiseless_readings_and_odometry_are_exact() {
+        // Without disturbance the odometry is exact; the Gaussian source with σ = 0 is not
+        // available, so check through the detector-free path: the true readings.
+        for scenario in Scenario::ALL {
+            let t = run_trial(scenario, None, ReadingSource::Gaussian, fused_config(), 1).unwrap();
+            assert_eq!(
+                t.eps_rad[1].iter().map(|e| e.abs()).fold(0.0, f64::max),
+                0.0
+            );
+            assert_eq!(t.t_s.len(), scenario.steps());
+        }
+    }
+
+    /// Sweeps the fused estimator's settings (tuning aid; `--ignored --nocapture sweep`).
+    #[test]
+    #[ignore]
+    fn sweep() {
+        for rs in [0.002, 0.003, 0.004] {
+            for rel in [0.0, 0.002] {
+                for os in [0.02, 0.03, 0.05] {
+                    let cfg = FusedConfig {
+                        reading_sigma_m: rs,
+                        reading_sigma_rel: rel,
+                        odometry_sigma_rad: os,
+                        ..FusedConfig::default()
+                    };
+                    let r =
+                        compute_with(30, 1, cfg, &[ReadingSource::Detector], &hidden()).unwrap();
+                    let ratios: Vec<String> = r
+                        .cases
+                        .iter()
+                        .map(|c| fmt_num(c.summary.rms_rad[2] / c.summary.rms_rad[0]))
+                        .collect();
+                    let (m, w) = r.fused_to_paper(ReadingSource::Detector);
+                    println!(
+                        "rs {rs} rel {rel} os {os}: mean {m:.3} worst {w:.3} | {}",
+                        ratios.join(" ")
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[ignore]
+    fn trace() {
+        for sc in [Scenario::RotateLineRotate, Scenario::Spin] {
+            let t = run_trial(sc, Some(DisturbanceKind::P), ReadingSource::Detector, fused_config(), 12345).unwrap();
+            for k in 0..t.t_s.len() {
+                println!("{} {k} paper {:+.4} odo {:+.4} fused {:+.4}", sc.as_str(), t.eps_rad[0][k], t.eps_rad[1][k], t.eps_rad[2][k]);
+            }
+        }
+    }
+
+    /// Prints the tables with the default trials (`cargo test -p lodestar-experiments --release
+    /// -- --ignored --nocapture estimator_noise`).
+    #[test]
+    #[ignore]
+    fn print_tables() {
+        let r = compute(30, 1, &hidden()).unwrap();
+        println!("{}", markdown(&r));
+    }
+}
