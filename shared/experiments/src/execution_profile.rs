@@ -27,7 +27,9 @@ use crate::plot::{self, PointGroup};
 use crate::stats::Spread;
 use crate::table::{Table, fmt_num};
 use crate::table1::DisturbanceKind;
-use crate::{ExperimentError, Progress, RunOptions, emit_svg, num, trial_seeds};
+use crate::{
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+};
 use lodestar_algo::control::{Gains, Limits, TRAPEZOID_SPEED_FRACTION};
 use lodestar_algo::mission::{self, MissionConfig, ReplanPolicy};
 use lodestar_algo::sim::SimConfig;
@@ -436,10 +438,10 @@ fn columns_json(cols: &Columns) -> serde_json::Value {
     serde_json::Value::Object(m)
 }
 
-/// The JSON object (without the experiment's name, which the registry adds).
+/// The JSON object.
 pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_json::Value {
     json!({
-        "experiment": "execution-profile",
+        "experiment": ExperimentName::ExecutionProfile.as_str(),
         "seed": seed,
         "trials": r.trials,
         "success_criterion": {"position_m": SUCCESS_POSITION_M, "yaw_deg": SUCCESS_YAW_DEG},
@@ -449,19 +451,9 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
     })
 }
 
-/// Runs the experiment: `(markdown, json, files)` (`--trials`, default [`DEFAULT_TRIALS`]).
-pub fn run_parts(
-    opts: &RunOptions,
-) -> Result<(String, serde_json::Value, Vec<std::path::PathBuf>), ExperimentError> {
-    let trials = match opts.trials {
-        Some(0) => {
-            return Err(ExperimentError::InvalidOption(
-                "--trials must be at least 1".into(),
-            ));
-        }
-        Some(n) => n,
-        None => DEFAULT_TRIALS,
-    };
+/// `lodestar experiment execution-profile` (`--trials`, default [`DEFAULT_TRIALS`]).
+pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
+    let trials = opts.trials_for(ExperimentName::ExecutionProfile)?;
     let n_var = PROFILE_VARIANTS.len() + REPLAN_VARIANTS.len();
     let progress = Progress::new(opts.progress, (trials * n_var) as u64, "execution-profile");
     let r = compute(trials, opts.seed, &progress)?;
@@ -485,7 +477,12 @@ pub fn run_parts(
             &groups,
         )
     })?;
-    Ok((markdown(&r), to_json(&r, opts.seed, &files), files))
+    Ok(Outcome {
+        name: ExperimentName::ExecutionProfile,
+        markdown: markdown(&r),
+        json: to_json(&r, opts.seed, &files),
+        files,
+    })
 }
 
 #[cfg(test)]

@@ -13,10 +13,23 @@
 //!   clockwise-positive, `α = −Δθ`): `ϕ*(t) = ϕ₀ + Δθ·s(t)`, `v = 0`,
 //!   `ω = −k₃·wrap(ϕ − ϕ*) + ϕ̇*` (Eq. 40, [`rotation::rotation_velocities`]).
 //!
-//! Both use the cosine profile `s(t) = (1 − cos(πt/τ))/2` (`s = 1` after τ), whose peak rate is
-//! π/2 times its mean, so `τ = π|d|/(2 v_max)` and `τ = π|Δθ|/(2 ω_max)` with `ω_max = v_max/b`
-//! ([`reference`](mod@reference)). Commands are saturated at the wheels keeping the curvature
-//! ([`saturation::saturate`]).
+//! Both use, by default, the cosine profile `s(t) = (1 − cos(πt/τ))/2` (`s = 1` after τ), whose
+//! peak rate is π/2 times its mean, so `τ = π|d|/(2 v_max)` and `τ = π|Δθ|/(2 ω_max)` with
+//! `ω_max = v_max/b` ([`reference`](mod@reference)). Commands are saturated at the wheels keeping
+//! the curvature ([`saturation::saturate`]).
+//!
+//! # Velocity profiles (issue 8 §1)
+//! [`Limits::profile`] selects the profile `s(t)` of every primitive ([`ReferenceProfile`],
+//! serialised lowercase, default `cosine`, the paper's). The cosine profile runs each primitive
+//! at 2/π of its peak on average, so a mission takes π/2 times the planner's (bang-bang) optimal
+//! time. `trapezoid` accelerates at the wheel bound `a_max` ([`Limits::wheel_accel_max_m_s2`]),
+//! cruises at `f·v_max` and decelerates; a rotation's wheels run at `b·ω`, so it cruises at
+//! `f·v_max/b` and accelerates at `a_max/b` ([`reference::timing_for`]). The controllers are the
+//! same, fed the trapezoid's rate `ṡ` as feedforward (its mean over the hold with
+//! [`Feedforward::Hold`]). With `f < 1` ([`TRAPEZOID_SPEED_FRACTION`] = 0.9) the feedback keeps
+//! `(1 − f)·v_max` of headroom at cruise. A primitive of amount `A` takes `A/V + V/a` (or
+//! `2√(A/a)` when too short to reach `V`) against the planner's `A/v_max`: the ratio approaches
+//! `1/f` only when the acceleration phases `V/a` are short against the primitive.
 //!
 //! # References
 //! [`References::build`] precomputes every primitive's reference from the plan and the **first**
@@ -51,8 +64,8 @@ pub use executor::{
     Tolerances, step,
 };
 pub use reference::{
-    Desired, MAX_PRIMITIVES, Primitive, PrimitiveKind, PrimitiveRef, ReferenceError, References,
-    TrackingErrors,
+    Desired, MAX_PRIMITIVES, Primitive, PrimitiveKind, PrimitiveRef, ReferenceError,
+    ReferenceProfile, References, TrackingErrors,
 };
 pub use saturation::{Saturated, saturate};
 
@@ -118,23 +131,71 @@ pub struct Limits {
     pub wheel_speed_max_m_s: f64,
     /// The references peak at this fraction of the limits (`0 < f ≤ 1`): `τ = π|d|/(2 f v_max)`,
     /// `τ = π|Δθ|/(2 f ω_max)`. 1 (the default) puts the reference's peak exactly at the wheel
-    /// bound; a smaller value leaves the feedback some headroom before the saturation.
+    /// bound; a smaller value leaves the feedback some headroom before the saturation. The
+    /// trapezoid cruises at `f·v_max` (`f·ω_max`); [`TRAPEZOID_SPEED_FRACTION`] is the value the
+    /// experiments use with it.
     pub reference_speed_fraction: f64,
+    /// Bound on each wheel's acceleration, m/s², used by the [`ReferenceProfile::Trapezoid`]
+    /// profile only (a line accelerates at `a_max`, a rotation at `a_max/b`). Defaults to the
+    /// P3-DX profile's `base.wheel_accel_max_m_s2` (0.3 m/s²).
+    #[serde(default = "default_wheel_accel")]
+    pub wheel_accel_max_m_s2: f64,
+    /// The velocity profile of the references; default [`ReferenceProfile::Cosine`] (the
+    /// paper's). Serialised lowercase: `profile = "trapezoid"`.
+    #[serde(default)]
+    pub profile: ReferenceProfile,
+}
+
+/// The speed fraction `f` the experiments use with the trapezoid (issue 8 §1): the reference
+/// cruises at 90 % of the wheel bound, which leaves 10 % (0.05 m/s on the P3-DX) to the feedback
+/// before the saturation scales the command down. The cosine profile keeps the paper's `f = 1`
+/// (its peak is reached for an instant only).
+pub const TRAPEZOID_SPEED_FRACTION: f64 = 0.9;
+
+fn default_wheel_accel() -> f64 {
+    crate::profile::RobotProfile::p3dx()
+        .base
+        .wheel_accel_max_m_s2
 }
 
 impl Limits {
-    /// Limits with `reference_speed_fraction = 1`.
+    /// The P3-DX's wheel acceleration bound, m/s² (`profiles/p3dx.toml`; what
+    /// [`Limits::new`] uses).
+    pub const P3DX_WHEEL_ACCEL_M_S2: f64 = 0.3;
+
+    /// Limits with `reference_speed_fraction = 1`, the cosine profile and the P3-DX's wheel
+    /// acceleration bound ([`Limits::P3DX_WHEEL_ACCEL_M_S2`]).
     pub const fn new(half_axle_m: f64, wheel_speed_max_m_s: f64) -> Self {
         Self {
             half_axle_m,
             wheel_speed_max_m_s,
             reference_speed_fraction: 1.0,
+            wheel_accel_max_m_s2: Self::P3DX_WHEEL_ACCEL_M_S2,
+            profile: ReferenceProfile::Cosine,
         }
     }
 
-    /// The limits of a robot base.
+    /// The limits of a robot base (its speed and acceleration bounds), cosine profile.
     pub fn from_base(base: &crate::profile::Base) -> Self {
-        Self::new(base.half_axle_m, base.wheel_speed_max_m_s)
+        Self {
+            wheel_accel_max_m_s2: base.wheel_accel_max_m_s2,
+            ..Self::new(base.half_axle_m, base.wheel_speed_max_m_s)
+        }
+    }
+
+    /// The same limits with the trapezoidal profile cruising at `speed_fraction` of the bounds
+    /// (e.g. [`TRAPEZOID_SPEED_FRACTION`]).
+    pub const fn trapezoid(self, speed_fraction: f64) -> Self {
+        Self {
+            profile: ReferenceProfile::Trapezoid,
+            reference_speed_fraction: speed_fraction,
+            ..self
+        }
+    }
+
+    /// The largest angular acceleration in place, `a_max / b`, rad/s².
+    pub fn angular_accel_max_rad_s2(&self) -> f64 {
+        self.wheel_accel_max_m_s2 / self.half_axle_m
     }
 
     /// The largest rotation rate in place, `ω_max = v_max / b`, rad/s.
@@ -162,6 +223,12 @@ impl Limits {
             return Err(ReferenceError::InvalidParameter {
                 what: "reference_speed_fraction",
                 why: "must be in (0, 1]",
+            });
+        }
+        if self.profile == ReferenceProfile::Trapezoid && !pos(self.wheel_accel_max_m_s2) {
+            return Err(ReferenceError::InvalidParameter {
+                what: "wheel_accel_max_m_s2",
+                why: "must be a finite number > 0 for the trapezoid profile",
             });
         }
         Ok(())

@@ -143,6 +143,102 @@ pub fn shape_rate(t_s: f64, tau_s: f64) -> f64 {
     }
 }
 
+/// The velocity profile of the references (issue 8 §1): how a primitive's progress `s(t)` goes
+/// from 0 to 1 over `[0, τ]`. In TOML/JSON: `"cosine"` or `"trapezoid"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[repr(u8)]
+pub enum ReferenceProfile {
+    /// The paper's half cosine `s(t) = (1 − cos(πt/τ))/2` ([`shape`]): smooth, but its mean rate is
+    /// 2/π of its peak, so a primitive takes π/2 of its time at the speed bound.
+    #[default]
+    Cosine = 0,
+    /// Trapezoidal rate ([`trapezoid_shape`]): constant acceleration `a` up to the peak rate,
+    /// cruise, constant deceleration `a` to rest (a triangle when the primitive is too short to
+    /// reach the peak). The peak rate is `f·v_max` (line) or `f·ω_max = f·v_max/b` (rotation), the
+    /// acceleration `a_max` (line) or `a_max/b` (rotation), with `f` =
+    /// [`Limits::reference_speed_fraction`] and `a_max` = [`Limits::wheel_accel_max_m_s2`]: the
+    /// wheels never exceed `f·v_max` nor `a_max` on the reference.
+    Trapezoid = 1,
+}
+
+impl ReferenceProfile {
+    /// The configuration name, `"cosine"` or `"trapezoid"`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ReferenceProfile::Cosine => "cosine",
+            ReferenceProfile::Trapezoid => "trapezoid",
+        }
+    }
+
+    /// Parses [`ReferenceProfile::as_str`]; `None` for anything else.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "cosine" => Some(ReferenceProfile::Cosine),
+            "trapezoid" => Some(ReferenceProfile::Trapezoid),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for ReferenceProfile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl TryFrom<u8> for ReferenceProfile {
+    type Error = u8;
+
+    /// `0` → cosine, `1` → trapezoid; anything else is returned as the error.
+    fn try_from(v: u8) -> Result<Self, u8> {
+        match v {
+            0 => Ok(Self::Cosine),
+            1 => Ok(Self::Trapezoid),
+            other => Err(other),
+        }
+    }
+}
+
+/// The trapezoidal profile on `[0, τ]` with ramp time `t_a` (`0 < t_a ≤ τ/2`; clamped to
+/// `τ/2`): with peak rate `r = 1/(τ − t_a)`, `s = r t²/(2 t_a)` while accelerating,
+/// `s = r (t − t_a/2)` while cruising and `s = 1 − r (τ − t)²/(2 t_a)` while decelerating; 0
+/// before, 1 after; `τ = 0` (or `t_a ≤ 0`) is complete at once.
+pub fn trapezoid_shape(t_s: f64, tau_s: f64, ramp_s: f64) -> f64 {
+    if tau_s <= 0.0 || ramp_s <= 0.0 || t_s >= tau_s {
+        return 1.0;
+    }
+    if t_s <= 0.0 {
+        return 0.0;
+    }
+    let ta = ramp_s.min(0.5 * tau_s);
+    let r = 1.0 / (tau_s - ta);
+    if t_s < ta {
+        0.5 * r * t_s * t_s / ta
+    } else if t_s <= tau_s - ta {
+        r * (t_s - 0.5 * ta)
+    } else {
+        let u = tau_s - t_s;
+        1.0 - 0.5 * r * u * u / ta
+    }
+}
+
+/// The rate of [`trapezoid_shape`] (continuous, piecewise linear), 1/s.
+pub fn trapezoid_shape_rate(t_s: f64, tau_s: f64, ramp_s: f64) -> f64 {
+    if tau_s <= 0.0 || ramp_s <= 0.0 || t_s <= 0.0 || t_s >= tau_s {
+        return 0.0;
+    }
+    let ta = ramp_s.min(0.5 * tau_s);
+    let r = 1.0 / (tau_s - ta);
+    if t_s < ta {
+        r * t_s / ta
+    } else if t_s <= tau_s - ta {
+        r
+    } else {
+        r * (tau_s - t_s) / ta
+    }
+}
+
 /// The reference state of a primitive at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Desired {
@@ -199,6 +295,11 @@ pub struct PrimitiveRef {
     pub amount: f64,
     /// Duration of the reference profile, seconds.
     pub tau_s: f64,
+    /// The velocity profile (the default, [`ReferenceProfile::Cosine`], is the paper's).
+    pub profile: ReferenceProfile,
+    /// The ramp time `t_a` of a [`ReferenceProfile::Trapezoid`] (acceleration and deceleration
+    /// each take `t_a`), seconds; unused by the cosine profile.
+    pub ramp_s: f64,
     /// The nominal robot pose at the start (realistic space).
     pub pose0: Pose,
     /// The landmark reading expected at `pose0` (`x₀`, `y₀`; reduced space).
@@ -210,9 +311,25 @@ pub struct PrimitiveRef {
 }
 
 impl PrimitiveRef {
+    /// The progress `s(t)` of the primitive's profile, from 0 at `t = 0` to 1 at `t ≥ τ`.
+    pub fn progress(&self, t_s: f64) -> f64 {
+        match self.profile {
+            ReferenceProfile::Cosine => shape(t_s, self.tau_s),
+            ReferenceProfile::Trapezoid => trapezoid_shape(t_s, self.tau_s, self.ramp_s),
+        }
+    }
+
+    /// The rate `ṡ(t)` of [`PrimitiveRef::progress`], 1/s.
+    pub fn progress_rate(&self, t_s: f64) -> f64 {
+        match self.profile {
+            ReferenceProfile::Cosine => shape_rate(t_s, self.tau_s),
+            ReferenceProfile::Trapezoid => trapezoid_shape_rate(t_s, self.tau_s, self.ramp_s),
+        }
+    }
+
     /// The reference at time `t_s` since the primitive started (held at its final value after τ).
     pub fn desired(&self, t_s: f64) -> Desired {
-        let s = shape(t_s, self.tau_s);
+        let s = self.progress(t_s);
         let q = &self.pose0;
         match self.kind {
             PrimitiveKind::Line => {
@@ -253,8 +370,8 @@ impl PrimitiveRef {
     /// which a zero-order-held command follows exactly.
     pub fn feedforward(&self, t_s: f64, hold_s: Option<f64>) -> f64 {
         let rate = match hold_s {
-            Some(h) if h > 0.0 => (shape(t_s + h, self.tau_s) - shape(t_s, self.tau_s)) / h,
-            _ => shape_rate(t_s, self.tau_s),
+            Some(h) if h > 0.0 => (self.progress(t_s + h) - self.progress(t_s)) / h,
+            _ => self.progress_rate(t_s),
         };
         match self.kind {
             PrimitiveKind::Line => -self.amount * rate,
@@ -276,11 +393,44 @@ impl PrimitiveRef {
 /// mean, so `τ = π|d|/(2 f v_max)` for a line and `τ = π|Δθ|/(2 f ω_max)` for a rotation
 /// (`ω_max = v_max / b`, `f` = [`Limits::reference_speed_fraction`]). At the peak the wheels run at
 /// exactly `f·v_max`.
+///
+/// This is the cosine profile's τ whatever [`Limits::profile`] says; [`timing_for`] gives the
+/// profile's own τ and ramp.
 pub fn tau_for(p: &Primitive, limits: &Limits) -> f64 {
     let f = limits.reference_speed_fraction;
     match p.kind {
         PrimitiveKind::Line => PI * p.amount.abs() / (2.0 * f * limits.wheel_speed_max_m_s),
         PrimitiveKind::Rotation => PI * p.amount.abs() / (2.0 * f * limits.omega_max_rad_s()),
+    }
+}
+
+/// `(τ, t_a)` of a primitive under [`Limits::profile`]: for the cosine profile
+/// `(`[`tau_for`]`, 0)`; for the trapezoid, with amount `A = |d|` or `|Δθ|`, peak rate
+/// `V = f·v_max` or `f·v_max/b` and acceleration `a = a_max` or `a_max/b` (the wheel speed of a
+/// rotation is `b·ω`): `t_a = V/a`, `τ = A/V + V/a` when `A ≥ V²/a`, else the triangle
+/// `t_a = √(A/a)`, `τ = 2 t_a`.
+pub fn timing_for(p: &Primitive, limits: &Limits) -> (f64, f64) {
+    match limits.profile {
+        ReferenceProfile::Cosine => (tau_for(p, limits), 0.0),
+        ReferenceProfile::Trapezoid => {
+            let f = limits.reference_speed_fraction;
+            let a_wheel = limits.wheel_accel_max_m_s2;
+            let (v, a) = match p.kind {
+                PrimitiveKind::Line => (f * limits.wheel_speed_max_m_s, a_wheel),
+                PrimitiveKind::Rotation => {
+                    (f * limits.omega_max_rad_s(), a_wheel / limits.half_axle_m)
+                }
+            };
+            let amount = p.amount.abs();
+            if amount == 0.0 {
+                (0.0, 0.0)
+            } else if amount >= v * v / a {
+                (amount / v + v / a, v / a)
+            } else {
+                let ta = (amount / a).sqrt();
+                (2.0 * ta, ta)
+            }
+        }
     }
 }
 
@@ -336,10 +486,13 @@ impl References {
             if p.kind == PrimitiveKind::Rotation && (polar.rho_m.is_nan() || polar.rho_m <= 1e-9) {
                 return Err(ReferenceError::LandmarkAtRobot { index: out.len });
             }
+            let (tau_s, ramp_s) = timing_for(p, limits);
             out.prims[out.len] = PrimitiveRef {
                 kind: p.kind,
                 amount: p.amount,
-                tau_s: tau_for(p, limits),
+                tau_s,
+                profile: limits.profile,
+                ramp_s,
                 pose0: q,
                 reading0,
                 phi0_rad: polar.phi_rad,
@@ -373,7 +526,8 @@ impl References {
 
     /// The same references with explicit durations instead of the ones from the limits (e.g.
     /// the paper's Section 8.2: `d = 3 m` in `τ = 3 s`), one per primitive, each finite and
-    /// `≥ 0`. The commands may then exceed the limits and be saturated.
+    /// `≥ 0`. The commands may then exceed the limits and be saturated. A trapezoid keeps its
+    /// ramp's share of τ (`t_a/τ`).
     pub fn with_durations(mut self, taus_s: &[f64]) -> Result<Self, ReferenceError> {
         if taus_s.len() != self.len {
             return Err(ReferenceError::InvalidParameter {
@@ -388,6 +542,9 @@ impl References {
             });
         }
         for (p, &t) in self.prims.iter_mut().zip(taus_s) {
+            if p.tau_s > 0.0 {
+                p.ramp_s *= t / p.tau_s;
+            }
             p.tau_s = t;
         }
         Ok(self)
@@ -461,6 +618,132 @@ mod tests {
         let tau = tau_for(&p, &l);
         let peak = 2.0 * shape_rate(tau / 2.0, tau) * l.half_axle_m;
         assert!((peak - 0.5).abs() < 1e-12);
+    }
+
+    fn trapezoid_limits() -> Limits {
+        Limits {
+            wheel_accel_max_m_s2: 0.3,
+            ..limits().trapezoid(0.9)
+        }
+    }
+
+    #[test]
+    fn trapezoid_shape_is_continuous_and_monotone_with_the_rate_as_its_derivative() {
+        for (tau, ta) in [(3.0, 1.0), (2.0, 1.0), (2.0, 5.0), (1.0, 0.01)] {
+            assert_eq!(trapezoid_shape(0.0, tau, ta), 0.0);
+            assert_eq!(trapezoid_shape(tau, tau, ta), 1.0);
+            let n = 4000;
+            let h = tau / f64::from(n);
+            let mut prev = 0.0;
+            for i in 1..=n {
+                let t = f64::from(i) * h;
+                let s = trapezoid_shape(t, tau, ta);
+                assert!(s >= prev - 1e-15 && s <= 1.0, "monotone at t = {t}");
+                assert!(
+                    s - prev < 2.0 * h / (tau - ta.min(tau / 2.0)),
+                    "continuous at t = {t}"
+                );
+                // The midpoint rate is the chord's slope (exact on each quadratic piece; off by
+                // at most the acceleration times h on a chord across a kink).
+                let ta_c = ta.min(tau / 2.0);
+                let accel = 1.0 / ((tau - ta_c) * ta_c);
+                let mid = trapezoid_shape_rate(t - 0.5 * h, tau, ta);
+                assert!(
+                    ((s - prev) / h - mid).abs() < 1e-9 + accel * h,
+                    "rate at t = {t}"
+                );
+                prev = s;
+            }
+        }
+        // Peak rate 1/(τ − t_a) (the mean rate over [0, τ] is 1/τ).
+        assert!((trapezoid_shape_rate(1.5, 3.0, 1.0) - 0.5).abs() < 1e-15);
+        assert_eq!(trapezoid_shape(0.5, 0.0, 0.1), 1.0);
+        assert_eq!(trapezoid_shape_rate(3.5, 3.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn trapezoid_timing_respects_the_wheel_speed_and_acceleration_bounds() {
+        let l = trapezoid_limits();
+        let (b, vmax, amax, f) = (l.half_axle_m, l.wheel_speed_max_m_s, 0.3, 0.9);
+        for p in [
+            Primitive::line(3.0),
+            Primitive::line(-0.2),
+            Primitive::rotation(3.0),
+            Primitive::rotation(-0.4),
+            Primitive::rotation(40.0),
+        ] {
+            let refs = References::build(&[p], Reduced::new(1.0, 2.0), Pose::START, &l).unwrap();
+            let r = refs.get(0).unwrap();
+            assert_eq!(r.profile, ReferenceProfile::Trapezoid);
+            // Wheel speed of the reference: |ẏ*| for a line, b·|ϕ̇*| for a rotation.
+            let wheel = |t: f64| {
+                let rate = r.feedforward(t, None).abs();
+                if p.kind == PrimitiveKind::Line {
+                    rate
+                } else {
+                    b * rate
+                }
+            };
+            let (mut peak_v, mut peak_a) = (0.0f64, 0.0f64);
+            let h = r.tau_s / 2000.0;
+            for i in 0..2000 {
+                let t = f64::from(i) * h;
+                peak_v = peak_v.max(wheel(t));
+                peak_a = peak_a.max((wheel(t + h) - wheel(t)).abs() / h);
+            }
+            assert!(peak_v <= f * vmax + 1e-12, "{p:?}: {peak_v}");
+            assert!(peak_a <= amax * (1.0 + 1e-6), "{p:?}: {peak_a}");
+            // Long primitives cruise at f·v_max; short ones are triangles at a_max.
+            let (tau, ta) = timing_for(&p, &l);
+            let a = p.amount.abs()
+                * if p.kind == PrimitiveKind::Line {
+                    1.0
+                } else {
+                    b
+                };
+            if a >= (f * vmax).powi(2) / amax {
+                assert!((peak_v - f * vmax).abs() < 1e-9);
+                assert!((tau - (a / (f * vmax) + f * vmax / amax)).abs() < 1e-12);
+            } else {
+                assert!((tau - 2.0 * ta).abs() < 1e-15);
+                assert!((tau - 2.0 * (a / amax).sqrt()).abs() < 1e-12);
+            }
+            assert!((r.desired(r.tau_s).pose.theta_rad - r.end_pose().theta_rad).abs() < 1e-12);
+        }
+        // The cosine profile is unchanged by the acceleration bound.
+        let p = Primitive::line(1.0);
+        assert_eq!(timing_for(&p, &limits()), (tau_for(&p, &limits()), 0.0));
+        // A trapezoid needs an acceleration bound.
+        let bad = Limits {
+            wheel_accel_max_m_s2: 0.0,
+            ..trapezoid_limits()
+        };
+        assert!(References::build(&[p], Reduced::new(1.0, 2.0), Pose::START, &bad).is_err());
+    }
+
+    #[test]
+    fn profile_names_round_trip() {
+        for p in [ReferenceProfile::Cosine, ReferenceProfile::Trapezoid] {
+            assert_eq!(ReferenceProfile::parse(p.as_str()), Some(p));
+            assert_eq!(ReferenceProfile::try_from(p as u8), Ok(p));
+            let j = serde_json::to_string(&p).unwrap();
+            assert_eq!(j, format!("\"{}\"", p.as_str()));
+            assert_eq!(serde_json::from_str::<ReferenceProfile>(&j).unwrap(), p);
+        }
+        assert_eq!(ReferenceProfile::default(), ReferenceProfile::Cosine);
+        assert_eq!(ReferenceProfile::parse("Cosine"), None);
+        // Limits without the new keys still deserialise (cosine, the P3-DX acceleration).
+        let l: Limits = serde_json::from_str(
+            r#"{"half_axle_m": 0.2, "wheel_speed_max_m_s": 0.5, "reference_speed_fraction": 1.0}"#,
+        )
+        .unwrap();
+        assert_eq!(l, Limits::new(0.2, 0.5));
+        let l: Limits = serde_json::from_str(
+            r#"{"half_axle_m": 0.2, "wheel_speed_max_m_s": 0.5, "reference_speed_fraction": 0.9,
+                "wheel_accel_max_m_s2": 1.0, "profile": "trapezoid"}"#,
+        )
+        .unwrap();
+        assert_eq!(l.profile, ReferenceProfile::Trapezoid);
     }
 
     #[test]
@@ -553,8 +836,8 @@ mod tests {
         #[test]
         fn references_are_the_landmark_seen_from_the_nominal_trajectory(
             a1 in -3.0f64..3.0, d in -3.0f64..3.0, a2 in -3.0f64..3.0,
-            lx in -4.0f64..4.0, ly in -4.0f64..4.0, frac in 0.0f64..1.3) {
-            let l = limits();
+            lx in -4.0f64..4.0, ly in -4.0f64..4.0, frac in 0.0f64..1.3, trap in any::<bool>()) {
+            let l = if trap { trapezoid_limits() } else { limits() };
             let landmark = World::new(lx, ly);
             prop_assume!(lx.hypot(ly) > 0.1);
             let first = world_to_reduced(&Pose::START, landmark);
@@ -569,7 +852,10 @@ mod tests {
                 let t = frac * r.tau_s;
                 // The nominal motion: (v, ω) held constant over [0, t] reproduces s(t) only at
                 // the ends; integrate the profile's exact displacement instead.
-                let s = shape(t, r.tau_s);
+                let s = r.progress(t);
+                if !trap {
+                    prop_assert_eq!(s, shape(t, r.tau_s));
+                }
                 let qt = match p.kind {
                     PrimitiveKind::Line => integrate(&q, p.amount * s, 0.0, 1.0),
                     PrimitiveKind::Rotation => integrate(&q, 0.0, p.amount * s, 1.0),
@@ -592,8 +878,9 @@ mod tests {
 
         /// The discrete feedforward summed over the holds gives the exact total amount.
         #[test]
-        fn discrete_feedforward_integrates_to_the_amount(d in -3.0f64..3.0, h in 0.01f64..0.3) {
-            let l = limits();
+        fn discrete_feedforward_integrates_to_the_amount(d in -3.0f64..3.0, h in 0.01f64..0.3,
+                                                          trap in any::<bool>()) {
+            let l = if trap { trapezoid_limits() } else { limits() };
             let r = References::build(&[Primitive::line(d)], Reduced::new(1.0, 1.0),
                                       Pose::START, &l).unwrap();
             prop_assume!(r.len() == 1);

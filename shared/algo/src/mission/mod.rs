@@ -33,16 +33,50 @@
 //!
 //! With the default hold feedforward ([`FeedforwardKind::Hold`]) the controller's feedforward is
 //! the reference's mean rate over the coming control period, `control_divisor·Δ`.
+//!
+//! # Velocity profile (issue 8 §1)
+//! [`MissionConfig::limits`]`.profile` selects the references' profile (cosine, the paper's, or
+//! trapezoid; see [`crate::control`]). The report gives the executed time against the planner's
+//! optimum and the peak wheel speed and acceleration commanded
+//! ([`MissionReport::peak_wheel_speed_m_s`], [`MissionReport::peak_wheel_accel_m_s2`]).
+//!
+//! # Replanning (issue 8 §3)
+//! With [`ReplanPolicy::max_attempts`] `> 0` ([`MissionConfig::replan`]; default 0 = off, the
+//! paper's behaviour), a mission whose plan ended ([`Status::Done`]) outside tolerance *by its
+//! own estimate* plans a corrective trajectory and executes it, at most `max_attempts` times.
+//! At the controller tick `k` at which the executor reports done, with that tick's reading `r_k`
+//! and the heading as the controller saw it, `θ̃_k`:
+//!
+//! 1. **Estimate the pose** ([`estimated_pose`]): the landmark's world position `L` is the first
+//!    reading `r_0` (the start pose is the reduced space's identity), so the robot is at
+//!    `R = `[`robot_position`]`(L, r_k, θ̃_k)` with heading `θ̃_k`. Ground truth is never used.
+//! 2. **Check the tolerance** ([`ReplanPolicy::within`]): `|R − goal| ≤ position_tol_m` and
+//!    `|wrap(θ̃_k − θ_goal)| ≤ yaw_tol_rad` (goal in the paper's frame). Within tolerance, or no
+//!    attempts left: the mission ends at this tick as before.
+//! 3. **Plan** ([`corrective_references`]): the time-optimal plan from the estimated pose to the
+//!    goal (both converted to REP-103 and [`plan_between`]), and its references built with
+//!    [`References::build`] from `r_k` at the estimated pose, so the corrective primitives track
+//!    the same landmark (`reduced_to_world(R, r_k) = L`).
+//! 4. **Execute**: a fresh executor steps on the same observation at the same tick, and its
+//!    command is the one held; the estimator keeps running. Without an explicit
+//!    [`MissionConfig::max_time_s`] the time limit becomes `t_k + Σ(τ + settle) + 5 s` of the new
+//!    references; an explicit limit bounds the whole mission.
+//!
+//! Every execution (the original plan first) is reported as an [`Attempt`], with its plan, its
+//! start estimate, how it ended, and its final errors both by the estimate and by ground truth.
+//! No random stream is touched by replanning, so with replanning off a mission is bit-identical
+//! to one without the option.
 
 use crate::control::{
     Command, Desired, ExecutorConfig, ExecutorState, Feedforward, Gains, Limits, Mode, Observation,
-    PrimitiveStats, ReferenceError, References, Status, Tolerances, step,
+    Primitive, PrimitiveStats, ReferenceError, References, Status, Tolerances, step,
 };
 use crate::estimator::{Estimator, HeadingSource};
 use crate::geometry::frames::{Rep103Point, Rep103Pose, pose_from_rep103, pose_to_rep103};
-use crate::geometry::{Pose, Reduced, World, wrap_angle};
-use crate::planner::{Plan, PlanError, PlannerParams, plan};
+use crate::geometry::{Pose, Reduced, World, robot_position, wrap_angle};
+use crate::planner::{Plan, PlanError, PlannerParams, plan, plan_between};
 use crate::sim::{SimConfig, SimError, Simulator};
+use serde::{Deserialize, Serialize};
 
 /// Why a mission could not run.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -137,6 +171,131 @@ pub enum FeedforwardKind {
     Hold,
 }
 
+/// When and how often a mission replans (see the module docs, "Replanning").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplanPolicy {
+    /// Corrective plans allowed after the original one; 0 (the default) turns replanning off.
+    pub max_attempts: u32,
+    /// Replan when the estimated position is farther than this from the goal, metres
+    /// (default 5 mm: half the missions' 1 cm success criterion, leaving room for the
+    /// estimate's own error).
+    pub position_tol_m: f64,
+    /// Replan when the estimated heading is farther than this from the goal's, radians
+    /// (default 0.25°, half the 0.5° criterion).
+    pub yaw_tol_rad: f64,
+}
+
+impl Default for ReplanPolicy {
+    /// Off (`max_attempts = 0`), 5 mm, 0.25°.
+    fn default() -> Self {
+        Self {
+            max_attempts: 0,
+            position_tol_m: 0.005,
+            yaw_tol_rad: 0.25_f64.to_radians(),
+        }
+    }
+}
+
+impl ReplanPolicy {
+    /// At most `max_attempts` corrective plans, default tolerances.
+    pub fn attempts(max_attempts: u32) -> Self {
+        Self {
+            max_attempts,
+            ..Self::default()
+        }
+    }
+
+    /// True when replanning is on.
+    pub fn enabled(&self) -> bool {
+        self.max_attempts > 0
+    }
+
+    /// True when `estimate` is within the tolerances of `goal` (both paper frame; the heading
+    /// error is wrapped).
+    pub fn within(&self, estimate: &Pose, goal: &Pose) -> bool {
+        let d = (estimate.x_m - goal.x_m).hypot(estimate.y_m - goal.y_m);
+        d <= self.position_tol_m
+            && wrap_angle(estimate.theta_rad - goal.theta_rad).abs() <= self.yaw_tol_rad
+    }
+
+    fn validate(&self) -> Result<(), MissionError> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !(ok(self.position_tol_m) && ok(self.yaw_tol_rad)) {
+            return Err(MissionError::Config {
+                what: "replan tolerances",
+                why: "must be finite numbers >= 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The robot's pose as estimated from the landmark (paper frame): the position
+/// [`robot_position`]`(landmark, reading, θ̂)` and the heading `θ̂` (unwrapped, as given).
+pub fn estimated_pose(landmark: World, reading: Reduced, theta_hat_rad: f64) -> Pose {
+    let r = robot_position(landmark, reading, theta_hat_rad);
+    Pose::new(r.x_m, r.y_m, theta_hat_rad)
+}
+
+/// The corrective plan from the estimated pose `from` (paper frame) to `goal` (REP-103 start
+/// frame) and its references, built from the current `reading` at `from` (step 3 of the module
+/// docs, "Replanning").
+pub fn corrective_references(
+    from: Pose,
+    goal: Rep103Pose,
+    reading: Reduced,
+    limits: &Limits,
+) -> Result<(Plan, References), MissionError> {
+    let params = PlannerParams {
+        half_axle_m: limits.half_axle_m,
+        wheel_speed_m_s: limits.wheel_speed_max_m_s,
+    };
+    let p = plan_between(pose_to_rep103(from), goal, &params)?;
+    let mut prims = [Primitive::default(); crate::control::MAX_PRIMITIVES];
+    let mut n = 0;
+    for s in p.segments.iter().filter(|s| !s.is_zero()) {
+        if n == prims.len() {
+            return Err(ReferenceError::TooManyPrimitives { count: n + 1 }.into());
+        }
+        prims[n] = Primitive::from_segment(s);
+        n += 1;
+    }
+    let refs = References::build(&prims[..n], reading, from, limits)?;
+    Ok((p, refs))
+}
+
+/// One execution of a plan within a mission: the original plan (index 0) or a corrective one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Attempt {
+    /// 0 for the original plan, then 1, 2, … for the corrective plans.
+    pub index: u32,
+    /// The plan executed.
+    pub plan: Plan,
+    /// The estimated pose it was planned from, paper frame ([`Pose::START`] for the original).
+    pub start_estimate: Pose,
+    /// The mission time it started at, seconds.
+    pub t_start_s: f64,
+    /// The mission time it ended at, seconds.
+    pub t_end_s: f64,
+    /// How it ended ([`Outcome::Done`]: every primitive ended).
+    pub outcome: Outcome,
+    /// The estimated pose at its end, paper frame.
+    pub end_estimate: Pose,
+    /// Distance of the estimated position from the goal at its end, metres.
+    pub estimated_position_error_m: f64,
+    /// `wrap(θ̃ − θ_goal)` at its end, radians.
+    pub estimated_yaw_error_rad: f64,
+    /// Distance of the true position from the goal at its end, metres (ground truth).
+    pub position_error_m: f64,
+    /// `wrap(θ − θ_goal)` at its end, radians (ground truth).
+    pub yaw_error_rad: f64,
+    /// True when the estimate was within the [`ReplanPolicy`] tolerances at its end.
+    pub within_tolerance: bool,
+    /// Its primitives' tracking statistics.
+    pub primitives: Vec<PrimitiveStats>,
+}
+
 /// A mission: where to go, what the robot sees, how it is controlled and simulated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissionConfig {
@@ -168,11 +327,14 @@ pub struct MissionConfig {
     pub max_time_s: Option<f64>,
     /// Record a [`TraceRow`] per tick in the report (allocates; off by default).
     pub record_trace: bool,
+    /// Replanning when the plan ends outside tolerance (default off).
+    pub replan: ReplanPolicy,
 }
 
 impl Default for MissionConfig {
     /// Goal 2 m ahead, landmark at (2, 1); `K = I`, P3-DX limits, [`Rates::PAPER_SIM`], geometric
-    /// estimator, no disturbance, closed loop, hold feedforward, default tolerances, 1 s settle.
+    /// estimator, no disturbance, closed loop, hold feedforward, default tolerances, 1 s settle,
+    /// cosine profile, no replanning.
     fn default() -> Self {
         let ex = ExecutorConfig::default();
         Self {
@@ -190,6 +352,7 @@ impl Default for MissionConfig {
             min_range_m: ex.min_range_m,
             max_time_s: None,
             record_trace: false,
+            replan: ReplanPolicy::default(),
         }
     }
 }
@@ -287,10 +450,19 @@ pub struct MissionReport {
     pub bad_steps: u64,
     /// Controller steps whose command was saturated.
     pub saturated_steps: u64,
-    /// Per-primitive tracking statistics, in order.
+    /// Per-primitive tracking statistics, in order (of the original plan; see
+    /// [`MissionReport::attempts`] for the corrective ones).
     pub primitives: Vec<PrimitiveStats>,
     /// One row per tick when [`MissionConfig::record_trace`] is on, else empty.
     pub trace: Vec<TraceRow>,
+    /// Every execution, the original plan first; one entry unless the mission replanned (empty
+    /// only if it never reached its first controller tick).
+    pub attempts: Vec<Attempt>,
+    /// The largest wheel ground speed commanded, `max |v ± bω|`, m/s.
+    pub peak_wheel_speed_m_s: f64,
+    /// The largest change of a commanded wheel speed between consecutive controller ticks over
+    /// the control period, m/s² (the step to zero at the end included).
+    pub peak_wheel_accel_m_s2: f64,
 }
 
 /// A mission in progress: the loop state, advanced one tick at a time.
@@ -313,6 +485,16 @@ pub struct Mission {
     bad_steps: u64,
     saturated_steps: u64,
     trace: Vec<TraceRow>,
+    /// The landmark's world position from the first reading (once the references are built).
+    landmark_estimate: World,
+    /// The original plan's executor, once a corrective plan replaced it.
+    first_executor: Option<ExecutorState>,
+    attempts: Vec<Attempt>,
+    attempt_plan: Plan,
+    attempt_start: (Pose, f64),
+    peak_wheel_m_s: f64,
+    peak_wheel_accel_m_s2: f64,
+    last_wheels: (f64, f64),
 }
 
 impl Mission {
@@ -321,6 +503,7 @@ impl Mission {
         cfg.rates.validate()?;
         cfg.limits.validate()?;
         cfg.gains.validate()?;
+        cfg.replan.validate()?;
         if !(cfg.settle_s.is_finite() && cfg.settle_s >= 0.0) {
             return Err(MissionError::Config {
                 what: "settle_s",
@@ -341,14 +524,22 @@ impl Mission {
         let sim = Simulator::new(cfg.sim, Pose::START, landmark)?;
         let estimator = Estimator::new(cfg.heading_source, Pose::START.theta_rad);
         let capacity = if cfg.record_trace {
-            // Σ|d|/v + Σ|α|b/v times π/2, the settle time, and a margin; a hint only.
-            let t = plan.time_s * std::f64::consts::FRAC_PI_2 / cfg.limits.reference_speed_fraction
+            // Σ τ of the profile, the settle time, and a margin; a hint only.
+            let t = plan
+                .segments
+                .iter()
+                .map(|s| {
+                    crate::control::reference::timing_for(&Primitive::from_segment(s), &cfg.limits)
+                        .0
+                })
+                .sum::<f64>()
                 + cfg.settle_s * plan.segments.len() as f64
                 + 5.0;
             (t * cfg.rates.sim_rate_hz).min(1e7) as usize
         } else {
             0
         };
+        let attempt_plan = plan.clone();
         Ok(Self {
             exec_cfg: cfg.executor_config(),
             cfg,
@@ -367,6 +558,14 @@ impl Mission {
             bad_steps: 0,
             saturated_steps: 0,
             trace: Vec::with_capacity(capacity),
+            landmark_estimate: World::default(),
+            first_executor: None,
+            attempts: Vec::new(),
+            attempt_plan,
+            attempt_start: (Pose::START, 0.0),
+            peak_wheel_m_s: 0.0,
+            peak_wheel_accel_m_s2: 0.0,
+            last_wheels: (0.0, 0.0),
         })
     }
 
@@ -415,13 +614,8 @@ impl Mission {
         if control_tick {
             if self.executor.is_none() {
                 let refs = References::from_plan(&self.plan, reading, &self.cfg.limits)?;
-                self.max_time_s = self.cfg.max_time_s.unwrap_or_else(|| {
-                    refs.as_slice()
-                        .iter()
-                        .map(|r| r.tau_s + self.cfg.settle_s)
-                        .sum::<f64>()
-                        + 5.0
-                });
+                self.landmark_estimate = refs.landmark;
+                self.max_time_s = self.deadline(t, &refs);
                 self.executor = Some(ExecutorState::new(refs));
             }
             let theta_seen = self.sim.measure_heading(self.theta_hat_rad);
@@ -431,16 +625,42 @@ impl Mission {
                 t_s: t,
                 valid: true,
             };
-            let ex = self.executor.as_mut().expect("built above");
-            self.command = step(ex, &obs, &self.exec_cfg);
-            match self.command.status {
-                Status::Running => {}
-                Status::Done => {}
-                Status::LandmarkLost | Status::InvalidObservation => self.bad_steps += 1,
+            self.control_step(&obs);
+            // An attempt that ends at once (a corrective plan too small to take a tick) is
+            // recorded and may be followed by the next one at the same tick.
+            while self.command.status == Status::Done {
+                self.end_attempt(t, &truth, reading, theta_seen, Outcome::Done);
+                let last = self.attempts.last().expect("just pushed");
+                if last.within_tolerance
+                    || last.index >= self.cfg.replan.max_attempts
+                    || !self.cfg.replan.enabled()
+                {
+                    break;
+                }
+                let from = last.end_estimate;
+                let (p, refs) =
+                    corrective_references(from, self.cfg.goal, reading, &self.cfg.limits)?;
+                if refs.is_empty() {
+                    break;
+                }
+                self.max_time_s = self.deadline(t, &refs);
+                let old = self.executor.replace(ExecutorState::new(refs));
+                if self.first_executor.is_none() {
+                    self.first_executor = old;
+                }
+                self.attempt_plan = p;
+                self.attempt_start = (from, t);
+                self.control_step(&obs);
             }
-            if self.command.saturated {
-                self.saturated_steps += 1;
-            }
+            let (l, r) = (self.command.wheel_left_m_s, self.command.wheel_right_m_s);
+            let period = self.cfg.rates.control_period_s();
+            self.peak_wheel_m_s = self.peak_wheel_m_s.max(l.abs()).max(r.abs());
+            let accel = (l - self.last_wheels.0)
+                .abs()
+                .max((r - self.last_wheels.1).abs())
+                / period;
+            self.peak_wheel_accel_m_s2 = self.peak_wheel_accel_m_s2.max(accel);
+            self.last_wheels = (l, r);
         }
         let done = self.command.status == Status::Done;
         let out_of_time = !done && t >= self.max_time_s;
@@ -468,6 +688,10 @@ impl Mission {
             } else {
                 Outcome::TimeLimit
             };
+            if out_of_time && self.executor.is_some() {
+                let theta = self.theta_hat_rad;
+                self.end_attempt(t, &truth, reading, theta, o);
+            }
             self.finished = Some(o);
             self.end_pose = truth;
             self.end_t_s = t;
@@ -481,6 +705,70 @@ impl Mission {
         Ok(None)
     }
 
+    /// The time limit for references started at `t_s`: the explicit one, or
+    /// `t_s + Σ(τ + settle) + 5 s`.
+    fn deadline(&self, t_s: f64, refs: &References) -> f64 {
+        self.cfg.max_time_s.unwrap_or_else(|| {
+            t_s + refs
+                .as_slice()
+                .iter()
+                .map(|r| r.tau_s + self.cfg.settle_s)
+                .sum::<f64>()
+                + 5.0
+        })
+    }
+
+    /// Steps the current executor on `obs` and counts bad and saturated steps.
+    fn control_step(&mut self, obs: &Observation) {
+        let ex = self.executor.as_mut().expect("built before the first step");
+        self.command = step(ex, obs, &self.exec_cfg);
+        match self.command.status {
+            Status::Running | Status::Done => {}
+            Status::LandmarkLost | Status::InvalidObservation => self.bad_steps += 1,
+        }
+        if self.command.saturated {
+            self.saturated_steps += 1;
+        }
+    }
+
+    /// Records the end of the current attempt at `t_s`.
+    fn end_attempt(
+        &mut self,
+        t_s: f64,
+        truth: &Pose,
+        reading: Reduced,
+        theta_seen_rad: f64,
+        outcome: Outcome,
+    ) {
+        let est = estimated_pose(self.landmark_estimate, reading, theta_seen_rad);
+        let g = &self.goal;
+        let primitives = self
+            .executor
+            .as_ref()
+            .map(|e| e.stats().to_vec())
+            .unwrap_or_default();
+        self.attempts.push(Attempt {
+            index: self.attempts.len() as u32,
+            plan: self.attempt_plan.clone(),
+            start_estimate: self.attempt_start.0,
+            t_start_s: self.attempt_start.1,
+            t_end_s: t_s,
+            outcome,
+            end_estimate: est,
+            estimated_position_error_m: (est.x_m - g.x_m).hypot(est.y_m - g.y_m),
+            estimated_yaw_error_rad: wrap_angle(est.theta_rad - g.theta_rad),
+            position_error_m: (truth.x_m - g.x_m).hypot(truth.y_m - g.y_m),
+            yaw_error_rad: wrap_angle(truth.theta_rad - g.theta_rad),
+            within_tolerance: self.cfg.replan.within(&est, g),
+            primitives,
+        });
+    }
+
+    /// The attempts so far (the original plan first).
+    pub fn attempts(&self) -> &[Attempt] {
+        &self.attempts
+    }
+
     /// The report (call after the mission ended; before, it reports the state so far).
     pub fn report(self) -> MissionReport {
         let (pose, t) = if self.finished.is_some() {
@@ -490,7 +778,8 @@ impl Mission {
         };
         let dx = pose.x_m - self.goal.x_m;
         let dy = pose.y_m - self.goal.y_m;
-        let (references, primitives) = match &self.executor {
+        let (references, primitives) = match self.first_executor.as_ref().or(self.executor.as_ref())
+        {
             Some(e) => (*e.references(), e.stats().to_vec()),
             None => (References::default(), Vec::new()),
         };
@@ -512,6 +801,9 @@ impl Mission {
             saturated_steps: self.saturated_steps,
             primitives,
             trace: self.trace,
+            attempts: self.attempts,
+            peak_wheel_speed_m_s: self.peak_wheel_m_s,
+            peak_wheel_accel_m_s2: self.peak_wheel_accel_m_s2,
         }
     }
 }
