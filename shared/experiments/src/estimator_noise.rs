@@ -51,11 +51,23 @@ const LASER_STREAM: u64 = 7;
 /// ChaCha stream of the Gaussian reading noise.
 const GAUSSIAN_STREAM: u64 = 8;
 
-/// The fused estimator's configuration in this experiment: reading σ = the detector's centre
-/// error (about 4 mm here), odometry σ per step = G's disturbance on ω times the step
-/// (`0.5·0.5365·0.1 ≈ 0.027` rad), the other values the defaults.
-pub fn fused_config() -> FusedConfig {
+/// The fused estimator's configuration in this experiment for readings from `source`: the
+/// reading σ is what the source is known to deliver — the detector's measured centre error
+/// (about 2 mm per coordinate, [`Summary::reading_rms_m`]) or the datasheet's `σ(ρ)` for the
+/// Gaussian readings; the odometry σ per step is G's disturbance on ω times the step
+/// (`0.5·0.5365·0.1 ≈ 0.027` rad); the bias model and the gate are the defaults. The same for
+/// every column.
+pub fn fused_config(source: ReadingSource) -> FusedConfig {
+    let (reading_sigma_m, reading_sigma_rel) = match source {
+        ReadingSource::Detector | ReadingSource::DetectorSkewed => (0.002, 0.0),
+        ReadingSource::Gaussian => (
+            NoiseModel::DATASHEET.sigma_abs_m,
+            NoiseModel::DATASHEET.sigma_rel,
+        ),
+    };
     FusedConfig {
+        reading_sigma_m,
+        reading_sigma_rel,
         odometry_sigma_rad: 0.03,
         ..FusedConfig::default()
     }
@@ -125,17 +137,21 @@ pub enum ReadingSource {
     Detector,
     /// The true reading plus the URG's datasheet σ as Gaussian noise on x and y.
     Gaussian,
+    /// The detector on scans taken while moving (the robot's commanded motion during each
+    /// 100 ms sweep, not de-skewed): a systematic error common to every landmark-based estimator.
+    DetectorSkewed,
 }
 
 impl ReadingSource {
     /// Both, in table order.
-    pub const ALL: [ReadingSource; 2] = [Self::Detector, Self::Gaussian];
+    pub const ALL: [ReadingSource; 3] = [Self::Detector, Self::Gaussian, Self::DetectorSkewed];
 
     /// The name in tables and JSON.
     pub const fn as_str(self) -> &'static str {
         match self {
             Self::Detector => "detector",
             Self::Gaussian => "gaussian",
+            Self::DetectorSkewed => "detector-skewed",
         }
     }
 }
@@ -187,7 +203,7 @@ impl Sensor {
     fn new(source: ReadingSource, landmark: World, seed: u64) -> Result<Self, ExperimentError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(match source {
-            ReadingSource::Detector => LASER_STREAM,
+            ReadingSource::Detector | ReadingSource::DetectorSkewed => LASER_STREAM,
             ReadingSource::Gaussian => GAUSSIAN_STREAM,
         });
         let profile = RobotProfile::p3dx();
@@ -209,15 +225,21 @@ impl Sensor {
         })
     }
 
-    /// The reading at the simulator's current pose; NaN when lost.
-    fn read(&mut self, sim: &Simulator) -> Reduced {
+    /// The reading at the simulator's current pose, the robot moving with `motion` during the
+    /// sweep (ignored unless skewed); NaN when lost.
+    fn read(&mut self, sim: &Simulator, motion: Motion) -> Reduced {
         let truth = sim.true_reading();
         match self.source {
-            ReadingSource::Detector => {
+            ReadingSource::Detector | ReadingSource::DetectorSkewed => {
+                let motion = if self.source == ReadingSource::DetectorSkewed {
+                    motion
+                } else {
+                    Motion::default()
+                };
                 self.rig.simulate(
                     &self.scene,
                     &sim.pose(),
-                    Motion::default(),
+                    motion,
                     &mut self.rng,
                     sim.time_s(),
                     &mut self.scan,
@@ -283,12 +305,16 @@ pub fn run_trial(
         }
         [paper.theta_rad(), odo.theta_rad(), fus.theta_rad()]
     };
-    let r = sensor.read(&sim);
+    let motion = |k: usize| {
+        let (v_m_s, omega_rad_s) = scenario.command(k.min(n - 1));
+        Motion { v_m_s, omega_rad_s }
+    };
+    let r = sensor.read(&sim, motion(0));
     observe(&sim, r, &mut trial);
     for k in 0..n {
         let (v, w) = scenario.command(k);
         sim.step(v, w, DT_S)?;
-        let r = sensor.read(&sim);
+        let r = sensor.read(&sim, motion(k + 1));
         let est = observe(&sim, r, &mut trial);
         let theta = sim.pose().theta_rad;
         trial.t_s.push(sim.time_s());
@@ -406,7 +432,11 @@ impl Results {
 /// Runs every case `trials` times, seeded from `seed` (the same simulator seeds for every
 /// source and column of a scenario, so the columns differ only in what they change).
 pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results, ExperimentError> {
-    compute_with(trials, seed, fused_config(), &ReadingSource::ALL, progress)
+    let mut cases = Vec::new();
+    for source in ReadingSource::ALL {
+        cases.extend(compute_with(trials, seed, fused_config(source), &[source], progress)?.cases);
+    }
+    Ok(Results { cases, trials })
 }
 
 /// [`compute`] with a given fused configuration and reading sources.
@@ -514,17 +544,23 @@ pub fn markdown(r: &Results) -> String {
                 fmt_num(100.0 * lost.iter().copied().fold(f64::INFINITY, f64::min)),
                 fmt_num(100.0 * lost.iter().copied().fold(0.0, f64::max))
             ),
+            ReadingSource::DetectorSkewed => format!(
+                "Readings: as the detector table, but each sweep simulated while the robot moves with the next step's commanded (v, ω) (no de-skew): the landmark is seen up to 100 ms late, a bias common to the paper's method and the fused one; reading error RMS per coordinate ≈ {} m (drive-past, against the pose at the sweep's start).",
+                fmt_num(reading)
+            ),
             ReadingSource::Gaussian => format!(
                 "Readings: the true reading + N(0, σ(ρ)²) on x and y, σ(ρ) = max(10 mm, 1 % ρ)/3 (the URG-04LX datasheet, raw beam noise); RMS per coordinate ≈ {} m (drive-past).",
                 fmt_num(reading)
             ),
         });
         t.note(format!(
-            "Open loop at 10 Hz (one reading per step, exact arcs); ND = no disturbance, G/P/C = the paper's input disturbances with Table 1's calibrated gains; odometry = dead reckoning of the commands. Fused: reading σ {} m (+{} ρ), odometry σ {} rad/step, gate {}σ; gate rejections per trial ≤ {}.",
-            fmt_num(fused_config().reading_sigma_m),
-            fmt_num(fused_config().reading_sigma_rel),
-            fmt_num(fused_config().odometry_sigma_rad),
-            fmt_num(fused_config().gate_sigmas),
+            "Open loop at 10 Hz (one reading per step, exact arcs); ND = no disturbance, G/P/C = the paper's input disturbances with Table 1's calibrated gains; odometry = dead reckoning of the commands. Fused: reading σ = max({} m, {}·ρ), odometry σ {} rad/step, bias prior {} rad/step, walk {}, gate {}σ; gate rejections per trial ≤ {}.",
+            fmt_num(fused_config(source).reading_sigma_m),
+            fmt_num(fused_config(source).reading_sigma_rel),
+            fmt_num(fused_config(source).odometry_sigma_rad),
+            fmt_num(fused_config(source).odometry_bias_sigma_rad),
+            fmt_num(fused_config(source).odometry_bias_walk_rad),
+            fmt_num(fused_config(source).gate_sigmas),
             fmt_num(rejected.iter().copied().fold(0.0, f64::max))
         ));
         out.push_str(&t.to_markdown());
@@ -570,7 +606,24 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
             )
         })
         .collect();
-    let f = fused_config();
+    let fused: serde_json::Map<String, serde_json::Value> = ReadingSource::ALL
+        .iter()
+        .map(|s| {
+            let f = fused_config(*s);
+            (
+                s.as_str().to_string(),
+                json!({
+                    "reading_sigma_m": num(f.reading_sigma_m),
+                    "reading_sigma_rel": num(f.reading_sigma_rel),
+                    "odometry_sigma_rad": num(f.odometry_sigma_rad),
+                    "odometry_sigma_per_rad": num(f.odometry_sigma_per_rad),
+                    "odometry_bias_sigma_rad": num(f.odometry_bias_sigma_rad),
+                    "odometry_bias_walk_rad": num(f.odometry_bias_walk_rad),
+                    "gate_sigmas": num(f.gate_sigmas),
+                }),
+            )
+        })
+        .collect();
     json!({
         "experiment": ExperimentName::EstimatorNoise.as_str(),
         "seed": seed,
@@ -580,13 +633,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         "model": {
             "dt_s": DT_S,
             "landmark_diameter_m": LANDMARK_DIAMETER_M,
-            "fused": {
-                "reading_sigma_m": num(f.reading_sigma_m),
-                "reading_sigma_rel": num(f.reading_sigma_rel),
-                "odometry_sigma_rad": num(f.odometry_sigma_rad),
-                "odometry_sigma_per_rad": num(f.odometry_sigma_per_rad),
-                "gate_sigmas": num(f.gate_sigmas),
-            },
+            "fused": fused,
         },
         "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
     })
@@ -664,56 +711,97 @@ mod tests {
     }
 
     #[test]
-    fn noiseless_readings_and_odometry_are_exact() {
-        // Without disturbance the odometry is exact; the Gaussian source with σ = 0 is not
-        // available, so check through the detector-free path: the true readings.
-        for scenario in Scenario::ALL {
-            let t = run_trial(scenario, None, ReadingSource::Gaussian, fused_config(), 1).unwrap();
-            assert_eq!(
-                t.eps_rad[1].iter().map(|e| e.abs()).fold(0.0, f64::max),
-                0.0
+    fn odometry_is_exact_without_disturbance_and_fused_beats_the_paper_method() {
+        let p = hidden();
+        let r = compute_with(
+            2,
+            9,
+            fused_config(ReadingSource::Gaussian),
+            &[ReadingSource::Gaussian],
+            &p,
+        )
+        .unwrap();
+        assert_eq!(r.cases.len(), Scenario::ALL.len() * COLUMNS.len());
+        for c in &r.cases {
+            let s = &c.summary;
+            assert_eq!(c.first.t_s.len(), c.scenario.steps());
+            if c.disturbance.is_none() {
+                assert!(
+                    s.rms_rad[1] < 1e-9,
+                    "{:?}: odometry {}",
+                    c.scenario,
+                    s.rms_rad[1]
+                );
+            }
+            assert!(
+                s.rms_rad[2] < 0.75 * s.rms_rad[0],
+                "{:?} {:?}: fused {} paper {}",
+                c.scenario,
+                c.disturbance,
+                s.rms_rad[2],
+                s.rms_rad[0]
             );
-            assert_eq!(t.t_s.len(), scenario.steps());
+            assert!(s.rms_rad.iter().all(|x| x.is_finite()));
         }
+        let md = markdown(&r);
+        assert!(md.contains("gaussian readings") && md.contains("spin, fused"));
+        let j = to_json(&r, 9, &[]);
+        assert_eq!(j["cases"].as_array().map(Vec::len), Some(12));
+    }
+
+    #[test]
+    fn detector_readings_are_millimetre_accurate_and_rarely_lost() {
+        let t = run_trial(
+            Scenario::DrivePast,
+            None,
+            ReadingSource::Detector,
+            fused_config(ReadingSource::Detector),
+            3,
+        )
+        .unwrap();
+        let s = summarize(std::slice::from_ref(&t));
+        assert!(s.reading_rms_m < 0.004, "{}", s.reading_rms_m);
+        assert!(s.lost_fraction < 0.05, "{}", s.lost_fraction);
+        assert!(s.rms_rad[2] < s.rms_rad[0], "{:?}", s.rms_rad);
     }
 
     /// Sweeps the fused estimator's settings (tuning aid; `--ignored --nocapture sweep`).
     #[test]
     #[ignore]
     fn sweep() {
-        for rs in [0.002, 0.003, 0.004] {
-            for rel in [0.0, 0.002] {
-                for os in [0.02, 0.03, 0.05] {
-                    let cfg = FusedConfig {
-                        reading_sigma_m: rs,
-                        reading_sigma_rel: rel,
-                        odometry_sigma_rad: os,
-                        ..FusedConfig::default()
-                    };
-                    let r =
-                        compute_with(30, 1, cfg, &[ReadingSource::Detector], &hidden()).unwrap();
-                    let ratios: Vec<String> = r
-                        .cases
-                        .iter()
-                        .map(|c| fmt_num(c.summary.rms_rad[2] / c.summary.rms_rad[0]))
-                        .collect();
-                    let (m, w) = r.fused_to_paper(ReadingSource::Detector);
-                    println!(
-                        "rs {rs} rel {rel} os {os}: mean {m:.3} worst {w:.3} | {}",
-                        ratios.join(" ")
-                    );
+        let env = |k: &str, d: &str| -> Vec<f64> {
+            std::env::var(k)
+                .unwrap_or(d.into())
+                .split(',')
+                .map(|v| v.parse().unwrap())
+                .collect()
+        };
+        for rs in env("RS", "0.002") {
+            for os in env("OS", "0.03") {
+                for b0 in env("B0", "0,0.01") {
+                    for walk in env("WALK", "0.003") {
+                        let cfg = FusedConfig {
+                            reading_sigma_m: rs,
+                            reading_sigma_rel: 0.0,
+                            odometry_sigma_rad: os,
+                            odometry_bias_sigma_rad: b0,
+                            odometry_bias_walk_rad: walk,
+                            ..FusedConfig::default()
+                        };
+                        let r = compute_with(30, 1, cfg, &[ReadingSource::Detector], &hidden())
+                            .unwrap();
+                        let ratios: Vec<String> = r
+                            .cases
+                            .iter()
+                            .map(|c| fmt_num(c.summary.rms_rad[2] / c.summary.rms_rad[0]))
+                            .collect();
+                        let (m, w) = r.fused_to_paper(ReadingSource::Detector);
+                        println!(
+                            "rs {rs} os {os} b0 {b0} walk {walk}: mean {m:.3} worst {w:.3} | {}",
+                            ratios.join(" ")
+                        );
+                    }
                 }
-            }
-        }
-    }
-
-    #[test]
-    #[ignore]
-    fn trace() {
-        for sc in [Scenario::RotateLineRotate, Scenario::Spin] {
-            let t = run_trial(sc, Some(DisturbanceKind::P), ReadingSource::Detector, fused_config(), 12345).unwrap();
-            for k in 0..t.t_s.len() {
-                println!("{} {k} paper {:+.4} odo {:+.4} fused {:+.4}", sc.as_str(), t.eps_rad[0][k], t.eps_rad[1][k], t.eps_rad[2][k]);
             }
         }
     }

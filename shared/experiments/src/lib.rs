@@ -84,16 +84,20 @@ pub enum ExperimentName {
     Missions,
     /// Issue 8 §2: paper's θ estimator vs odometry vs the fused estimator under laser noise.
     EstimatorNoise,
+    /// Issue 8 §1 and §3: cosine vs trapezoidal velocity profile, and replanning, over the
+    /// `missions` draws.
+    ExecutionProfile,
 }
 
 impl ExperimentName {
     /// Every experiment, in the order `lodestar experiment --help` lists them.
-    pub const ALL: [ExperimentName; 5] = [
+    pub const ALL: [ExperimentName; 6] = [
         ExperimentName::EstimatorRate,
         ExperimentName::Table1,
         ExperimentName::Table2,
         ExperimentName::Missions,
         ExperimentName::EstimatorNoise,
+        ExperimentName::ExecutionProfile,
     ];
 
     /// The command-line name (`estimator-rate`, `table1`, `table2`, `missions`).
@@ -104,6 +108,7 @@ impl ExperimentName {
             ExperimentName::Table2 => "table2",
             ExperimentName::Missions => "missions",
             ExperimentName::EstimatorNoise => "estimator-noise",
+            ExperimentName::ExecutionProfile => "execution-profile",
         }
     }
 
@@ -125,6 +130,9 @@ impl ExperimentName {
             ExperimentName::EstimatorNoise => {
                 "issue 8 §2: paper's θ estimator vs odometry vs fused, detector readings, G/P/C"
             }
+            ExperimentName::ExecutionProfile => {
+                "issue 8 §1/§3: cosine vs trapezoid profile (time, error, wheel peaks); replanning"
+            }
         }
     }
 
@@ -136,6 +144,7 @@ impl ExperimentName {
             ExperimentName::Table2 => 30,
             ExperimentName::Missions => 100,
             ExperimentName::EstimatorNoise => 30,
+            ExperimentName::ExecutionProfile => 100,
         }
     }
 
@@ -214,6 +223,7 @@ pub fn run(name: ExperimentName, opts: &RunOptions) -> Result<Outcome, Experimen
         ExperimentName::Table2 => table2::run(opts),
         ExperimentName::Missions => missions::run(opts),
         ExperimentName::EstimatorNoise => estimator_noise::run(opts),
+        ExperimentName::ExecutionProfile => execution_profile::run(opts),
     }
 }
 
@@ -258,7 +268,7 @@ mod tests {
         assert_eq!(ExperimentName::parse("table3"), None);
         assert_eq!(
             ExperimentName::list(),
-            "estimator-rate, table1, table2, missions, estimator-noise"
+            "estimator-rate, table1, table2, missions, estimator-noise, execution-profile"
         );
     }
 

@@ -7,14 +7,18 @@
 //!   `Δθ_i = 2·atan((x_i − x_{i−1}) / (y_i + y_{i−1}))`. Exact when the robot moves on one arc
 //!   (constant v, ω) between readings: the paper's Theorem 2.
 //! - [`OdometryHeading`]: θ from the odometry's heading, relative to where it started.
+//! - [`FusedEstimator`]: the geometric increments fused with the odometry by a small Kalman
+//!   filter (issue 8 §2); exact on noiseless arcs, robust abeam. Not the default.
 //! - [`Estimator`]: one of the two, selected by a [`HeadingSource`] (configuration).
 //!
 //! Every update returns a [`HeadingEstimate`]: the heading and a [`Quality`] flag. The heading is
 //! never NaN: a step that carries no information holds the previous heading and says so.
 
+mod fused;
 mod geometric;
 mod odometry;
 
+pub use fused::{FusedConfig, FusedEstimator, InvalidFusedConfig, UNKNOWN_ODOMETRY_VAR_RAD2};
 pub use geometric::{GeometricConfig, GeometricEstimator, delta_theta};
 pub use odometry::OdometryHeading;
 
