@@ -1,0 +1,250 @@
+//! Tracking the landmark across scans: a gate around the position predicted from the previous
+//! detection and the commanded motion, so that the right cylinder is kept in clutter and a loss is
+//! reported in the scan where it happens.
+//!
+//! # Policy
+//! - **Prediction**: between scans the robot is assumed to follow the commanded `(v, ω)` for `dt`
+//!   (an exact arc, [`crate::geometry::integrate`]); the landmark moves rigidly in the robot
+//!   frame: `p' = world_to_reduced(integrate(q0, v, ω, dt), p)` with the previous robot frame as
+//!   the world (at `q0 = Pose::START` the reduced space *is* the world frame).
+//! - **Gate**: a disc around the prediction of radius
+//!   `gate_m + gate_per_m·|v·dt| + gate_per_rad·|ω·dt|·ρ + gate_growth_m·lost_scans`, capped at
+//!   `gate_max_m`. The nearest candidate inside is the detection.
+//! - **Loss** (reported at once, with the prediction): `OutOfRange` if the predicted cylinder is
+//!   outside the sensors' range, else `Occluded` if a quarter or more of the beams towards it
+//!   end in front of it,
+//!   else `NothingInGate` (candidates elsewhere) or `NoCandidate`.
+//! - **Re-acquisition**: while lost the track coasts on the commanded motion and the gate grows;
+//!   a candidate inside it re-acquires. After `max_coast` lost scans the track is dropped and the
+//!   best candidate anywhere is acquired (as at start). Start with [`Tracker::set_prior`] (e.g.
+//!   the planned landmark position) to gate the very first detection too.
+
+use super::{Candidate, Detector, DetectorConfig, DetectorError, LossReason, Observation};
+use crate::geometry::{Pose, Reduced, World, integrate, world_to_reduced};
+use crate::laser::Scan;
+
+/// Settings of the tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerConfig {
+    /// Gate radius with no motion, metres.
+    pub gate_m: f64,
+    /// Gate growth per metre of commanded travel between scans.
+    pub gate_per_m: f64,
+    /// Gate growth per radian of commanded turn, times the landmark's range.
+    pub gate_per_rad: f64,
+    /// Gate growth per lost scan, metres.
+    pub gate_growth_m: f64,
+    /// Largest gate, metres.
+    pub gate_max_m: f64,
+    /// Lost scans after which the track is dropped.
+    pub max_coast: usize,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            gate_m: 0.15,
+            gate_per_m: 0.3,
+            gate_per_rad: 0.3,
+            gate_growth_m: 0.03,
+            gate_max_m: 0.5,
+            max_coast: 50,
+        }
+    }
+}
+
+/// The landmark tracker: a [`Detector`] plus a gated track.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    det: Detector,
+    cfg: TrackerConfig,
+    track: Option<Reduced>,
+    lost_scans: usize,
+}
+
+/// The landmark's position after the robot moved with `(v, ω)` for `dt` (exact rigid motion).
+pub fn propagate(p: Reduced, v_m_s: f64, omega_rad_s: f64, dt_s: f64) -> Reduced {
+    let q = integrate(&Pose::START, v_m_s, omega_rad_s, dt_s);
+    world_to_reduced(&q, World::new(p.x_m, p.y_m))
+}
+
+impl Tracker {
+    /// A tracker for the landmark of `det` with `cfg`.
+    pub fn new(det: DetectorConfig, cfg: TrackerConfig) -> Result<Self, DetectorError> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !(ok(cfg.gate_m)
+            && cfg.gate_m > 0.0
+            && ok(cfg.gate_per_m)
+            && ok(cfg.gate_per_rad)
+            && ok(cfg.gate_growth_m)
+            && ok(cfg.gate_max_m)
+            && cfg.gate_max_m >= cfg.gate_m)
+        {
+            return Err(DetectorError::BadSetting("tracker gate"));
+        }
+        Ok(Self {
+            det: Detector::new(det)?,
+            cfg,
+            track: None,
+            lost_scans: 0,
+        })
+    }
+
+    /// The detector (its candidates from the last update).
+    pub fn detector(&self) -> &Detector {
+        &self.det
+    }
+
+    /// The current track (last detection, or its coasted prediction while lost).
+    pub fn track(&self) -> Option<Reduced> {
+        self.track
+    }
+
+    /// Scans lost in a row.
+    pub fn lost_scans(&self) -> usize {
+        self.lost_scans
+    }
+
+    /// Starts from a known landmark position (reduced space), gating the first detection.
+    pub fn set_prior(&mut self, p: Reduced) {
+        self.track = Some(p);
+        self.lost_scans = 0;
+    }
+
+    /// Forgets the track.
+    pub fn reset(&mut self) {
+        self.track = None;
+        self.lost_scans = 0;
+    }
+
+    /// Processes one scan taken after the robot moved with the commanded `(v, ω)` for `dt`
+    /// since the previous one.
+    pub fn update(&mut self, scan: &Scan, v_m_s: f64, omega_rad_s: f64, dt_s: f64) -> Observation {
+        let predicted = self.track.map(|p| propagate(p, v_m_s, omega_rad_s, dt_s));
+        let rr = 0.5 * self.det.config().landmark_diameter_m;
+        let cands: &[Candidate] = match self.det.find_candidates(scan) {
+            Ok(c) => c,
+            Err(reason) => return self.lose(reason, predicted),
+        };
+        let Some(p) = predicted else {
+            // Acquisition: the best candidate anywhere.
+            return match cands.first() {
+                Some(c) => {
+                    self.track = Some(c.centre);
+                    self.lost_scans = 0;
+                    Observation {
+                        lost: None,
+                        candidate: *c,
+                        predicted: None,
+                    }
+                }
+                None => Observation::lost(LossReason::NoCandidate, None),
+            };
+        };
+        let rho = p.x_m.hypot(p.y_m);
+        let gate = (self.cfg.gate_m
+            + self.cfg.gate_per_m * (v_m_s * dt_s).abs()
+            + self.cfg.gate_per_rad * (omega_rad_s * dt_s).abs() * rho
+            + self.cfg.gate_growth_m * self.lost_scans as f64)
+            .min(self.cfg.gate_max_m);
+        let nearest = cands
+            .iter()
+            .map(|c| ((c.centre.x_m - p.x_m).hypot(c.centre.y_m - p.y_m), c))
+            .filter(|(d, _)| *d <= gate)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, c)) = nearest {
+            let c = *c;
+            self.track = Some(c.centre);
+            self.lost_scans = 0;
+            return Observation {
+                lost: None,
+                candidate: c,
+                predicted: Some(p),
+            };
+        }
+        let any = !cands.is_empty();
+        let reason = self.why_not_seen(scan, p, rr, any);
+        self.lose(reason, Some(p))
+    }
+
+    fn lose(&mut self, reason: LossReason, predicted: Option<Reduced>) -> Observation {
+        self.lost_scans += 1;
+        self.track = predicted;
+        if self.lost_scans > self.cfg.max_coast {
+            self.track = None;
+            self.lost_scans = 0;
+        }
+        Observation::lost(reason, predicted)
+    }
+
+    /// Out of range, occluded, or simply not there.
+    fn why_not_seen(&self, scan: &Scan, p: Reduced, rr: f64, any: bool) -> LossReason {
+        let rho = p.x_m.hypot(p.y_m);
+        let sensors = scan.sensors();
+        let rmax = sensors
+            .iter()
+            .map(|s| s.range_max_m)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let rmin = sensors
+            .iter()
+            .map(|s| s.range_min_m)
+            .fold(f64::INFINITY, f64::min);
+        if rho - rr > rmax || rho + rr < rmin {
+            return LossReason::OutOfRange;
+        }
+        let b = p.to_rep103();
+        let bearing = b.y_m.atan2(b.x_m);
+        let half = if rho > rr {
+            (rr / rho).asin()
+        } else {
+            std::f64::consts::PI
+        };
+        let jump = self.det.config().jump_m;
+        let (mut total, mut front) = (0usize, 0usize);
+        let n = scan.beam_count.min(crate::laser::SCAN_CAPACITY);
+        for i in 0..n {
+            let d = crate::geometry::wrap_angle(f64::from(scan.bearing_rad[i]) - bearing);
+            if d.abs() > half {
+                continue;
+            }
+            total += 1;
+            if scan.valid[i] && f64::from(scan.range_m[i]) < rho - rr - jump {
+                front += 1;
+            }
+        }
+        if total > 0 && 4 * front >= total {
+            LossReason::Occluded
+        } else if any {
+            LossReason::NothingInGate
+        } else {
+            LossReason::NoCandidate
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn propagation_is_exact_rigid_motion() {
+        // Driving 1 m forward: a landmark 2 m ahead is 1 m ahead.
+        let p = propagate(Reduced::new(0.0, 2.0), 1.0, 0.0, 1.0);
+        assert!((p.x_m).abs() < 1e-12 && (p.y_m - 1.0).abs() < 1e-12);
+        // Turning 90° counter-clockwise in place: a landmark ahead is now to the right (+x).
+        let p = propagate(
+            Reduced::new(0.0, 2.0),
+            0.0,
+            1.0,
+            std::f64::consts::FRAC_PI_2,
+        );
+        assert!((p.x_m - 2.0).abs() < 1e-12 && p.y_m.abs() < 1e-12);
+        // Agrees with Eq. 5 for a small step.
+        let l = Reduced::new(0.7, 1.3);
+        let (v, w, h) = (0.4, -0.8, 1e-6);
+        let q = propagate(l, v, w, h);
+        let (xd, yd) = l.rates(v, w);
+        assert!(((q.x_m - l.x_m) / h - xd).abs() < 1e-5);
+        assert!(((q.y_m - l.y_m) / h - yd).abs() < 1e-5);
+    }
+}
