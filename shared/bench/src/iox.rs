@@ -1,0 +1,581 @@
+//! The iceoryx2 chains: `ipc::Service` with WaitSet-attached listeners, and
+//! [`FutexService`], a service variant whose events are futexes (POSIX semaphores).
+//!
+//! # The futex service variant
+//! [`FutexService`] is `iceoryx2::service::ipc::Service` with one concept swapped: its `Event`
+//! is iceoryx2-cal 0.10.0's `SemaphoreShmCountingBitSet` (a process-shared `sem_t` in the
+//! event's shared memory: `sem_post` / `sem_wait` are futex calls) instead of
+//! `UnixDatagramShmCountingBitSet` (a `sendto` / `recv` on a Unix datagram socket). Payload,
+//! connections, monitoring and the reactor are unchanged.
+//!
+//! What that costs, read from the 0.10.0 sources and checked by building:
+//! - **No WaitSet.** `WaitSet::attach_notification` / `attach_deadline` need
+//!   `SynchronousMultiplexing`, which a `Listener` only has when the cal listener is
+//!   `FileDescriptorBased`; the semaphore waiter is not (`IS_FILE_DESCRIPTOR_BASED = false`).
+//!   Attaching does not compile:
+//!   ```compile_fail
+//!   use iceoryx2::prelude::*;
+//!   use lodestar_bench::iox::FutexService;
+//!   fn attach(ws: &WaitSet<FutexService>, l: &iceoryx2::port::listener::Listener<FutexService>) {
+//!       let _ = ws.attach_notification(l);
+//!   }
+//!   ```
+//!   So one thread can block on exactly one futex listener: a consumer with several inputs needs
+//!   **one inbox event per consumer** (every upstream notifies the consumer's inbox; the event
+//!   id or the subscribers tell which input has data), which is what these chains do.
+//! - **No blocking deadline.** `Listener::timed_wait` on the semaphore event is, for the
+//!   monotonic clock, iceoryx2's `AdaptiveWait` loop around `sem_trywait` (spin, then
+//!   `sched_yield`, then growing sleeps): polling, which the graph forbids and which collapses
+//!   on 2 vCPUs. Only `blocking_wait` (`sem_wait`) blocks; it has no timeout. The graph's
+//!   watchdog (zero velocity after 3 silent control periods) therefore cannot come from the
+//!   listener. What to do instead: keep the fd-based `ipc` event for the watchdogged inputs
+//!   (WaitSet deadlines), or write a cal `Event` of our own whose waiter calls `FUTEX_WAIT`
+//!   with a relative `CLOCK_MONOTONIC` timeout (blocking, with a deadline; not written yet).
+//!   Signals: without a WaitSet nothing here installs iceoryx2's SIGTERM handler, so SIGTERM
+//!   kills a futex consumer outright (checked: "signal 15"; its `/dev/shm` files are left to the
+//!   run's cleanup). With a handler installed, `sem_wait` returns `EINTR` whatever `SA_RESTART`
+//!   says, `blocking_wait` fails with `InterruptSignal`, and the loop below ends cleanly.
+
+use crate::config::{IoxEvent, Transport};
+use crate::payload::{Kind, Payload, fill_scan};
+use crate::stage::{
+    Pacer, Recorder, STOP_SEQ, StageReport, StageSpec, announce_ready, await_go, relay,
+};
+use core::fmt::Debug;
+use core::time::Duration;
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+use iceoryx2_cal::*;
+use lodestar_msgs::{
+    Header, HeadingEstimate, LandmarkObservation, Scan, VelocityCommand, loan_zeroed,
+    monotonic_now_ns,
+};
+
+/// `iceoryx2::service::ipc::Service` with futex (semaphore) events: see the module docs.
+#[derive(Debug, Clone)]
+pub struct FutexService {}
+
+impl iceoryx2::service::Service for FutexService {
+    type StaticStorage = static_storage::recommended::Ipc;
+    type ConfigSerializer = serialize::recommended::Recommended;
+    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::PersistentIpc<T>;
+    type Bag = bag::recommended::Recommended;
+    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<T>;
+    type ServiceNameHasher = hash::recommended::Recommended;
+    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+    type Connection = zero_copy_connection::recommended::Ipc;
+    /// The one difference from `ipc::Service`.
+    type Event = iceoryx2_cal::event::SemaphoreShmCountingBitSet;
+    type Monitoring = monitoring::recommended::Ipc;
+    type Reactor = reactor::recommended::Ipc;
+    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+        arc_sync_policy::single_threaded::SingleThreaded<T>;
+    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<KeyType>;
+    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+}
+
+impl iceoryx2::service::internal::ServiceInternal<FutexService> for FutexService {}
+
+/// [`FutexService`] with our own futex event ([`crate::futex_event::FutexEvent`]), whose
+/// `Listener::timed_wait` is a `FUTEX_WAIT` with a timeout: blocking, with a deadline. Still not
+/// attachable to a WaitSet (no file descriptor), so one inbox per consumer.
+#[derive(Debug, Clone)]
+pub struct FutexTimedService {}
+
+impl iceoryx2::service::Service for FutexTimedService {
+    type StaticStorage = static_storage::recommended::Ipc;
+    type ConfigSerializer = serialize::recommended::Recommended;
+    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::PersistentIpc<T>;
+    type Bag = bag::recommended::Recommended;
+    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<T>;
+    type ServiceNameHasher = hash::recommended::Recommended;
+    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+    type Connection = zero_copy_connection::recommended::Ipc;
+    /// The one difference from `ipc::Service`.
+    type Event = crate::futex_event::FutexEvent;
+    type Monitoring = monitoring::recommended::Ipc;
+    type Reactor = reactor::recommended::Ipc;
+    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+        arc_sync_policy::single_threaded::SingleThreaded<T>;
+    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<KeyType>;
+    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+}
+
+impl iceoryx2::service::internal::ServiceInternal<FutexTimedService> for FutexTimedService {}
+
+/// An iceoryx2 setup step failed (the message names it).
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("iceoryx2 {step}: {detail}")]
+pub struct IoxError {
+    /// What was being done.
+    pub step: &'static str,
+    /// The iceoryx2 error, printed.
+    pub detail: String,
+}
+
+fn err<E: Debug>(step: &'static str) -> impl FnOnce(E) -> IoxError {
+    move |e| IoxError {
+        step,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The iceoryx2 config of a run: its own prefix and root path (`dir`).
+pub fn run_config(prefix: &str, dir: &std::path::Path) -> Result<Config, IoxError> {
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(err("prefix"))?;
+    let mut root = dir.display().to_string();
+    if !root.ends_with('/') {
+        root.push('/');
+    }
+    cfg.global
+        .set_root_path(&Path::new(root.as_bytes()).map_err(err("root path"))?);
+    Ok(cfg)
+}
+
+/// Runs this process's stage of an iceoryx2 chain.
+pub fn run_stage(spec: &StageSpec) -> Result<StageReport, IoxError> {
+    let cfg = run_config(&spec.prefix, &spec.dir)?;
+    match spec.transport {
+        Transport::Iceoryx2 {
+            event: IoxEvent::UnixDatagram,
+            ..
+        } => run_on::<ipc::Service>(spec, &cfg),
+        Transport::Iceoryx2 {
+            event: IoxEvent::Semaphore,
+            ..
+        } => run_on::<FutexService>(spec, &cfg),
+        Transport::Iceoryx2 {
+            event: IoxEvent::FutexTimed,
+            ..
+        } => run_on::<FutexTimedService>(spec, &cfg),
+        Transport::UdsBincode => Err(IoxError {
+            step: "transport",
+            detail: "not an iceoryx2 transport".into(),
+        }),
+    }
+}
+
+/// Deadline of the WaitSet attachment (the watchdog the graph uses; generous here).
+const DEADLINE: Duration = Duration::from_secs(1);
+
+fn event_id_max(spec: &StageSpec) -> usize {
+    match spec.transport {
+        Transport::Iceoryx2 {
+            event_id_max_value, ..
+        } => event_id_max_value,
+        Transport::UdsBincode => 0,
+    }
+}
+
+fn inbox_events(spec: &StageSpec) -> bool {
+    matches!(
+        spec.transport,
+        Transport::Iceoryx2 {
+            event: IoxEvent::Semaphore | IoxEvent::FutexTimed,
+            ..
+        }
+    )
+}
+
+/// The event service a consumer listens on: the link's (one per topic) or the consumer's own
+/// inbox (one per consumer).
+fn event_name(spec: &StageSpec, link: usize, consumer: (usize, usize)) -> String {
+    if inbox_events(spec) {
+        format!(
+            "bench/inbox/{}",
+            crate::stage::stage_name(spec.hops, consumer.0, consumer.1)
+        )
+    } else {
+        format!("bench/link{link}")
+    }
+}
+
+fn open_pubsub<S: Service, T: Payload>(
+    node: &Node<S>,
+    spec: &StageSpec,
+    link: usize,
+) -> Result<publish_subscribe::PortFactory<S, T, ()>, IoxError> {
+    let name = ServiceName::new(&format!("bench/link{link}")).map_err(err("service name"))?;
+    node.service_builder(&name)
+        .publish_subscribe::<T>()
+        .history_size(0)
+        .subscriber_max_buffer_size(spec.buffer)
+        .subscriber_max_borrowed_samples(2)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(err("publish-subscribe service"))
+}
+
+fn open_event<S: Service>(
+    node: &Node<S>,
+    spec: &StageSpec,
+    name: &str,
+) -> Result<event::PortFactory<S>, IoxError> {
+    let name = ServiceName::new(name).map_err(err("event name"))?;
+    node.service_builder(&name)
+        .event()
+        .event_id_max_value(event_id_max(spec))
+        .max_notifiers(8)
+        .max_listeners(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(err("event service"))
+}
+
+/// A producer's ports: the publisher and one notifier per event service to ring.
+struct Out<S: Service, T: Payload> {
+    publisher: Publisher<S, T, ()>,
+    notifiers: Vec<Notifier<S>>,
+    // Keep the service factories alive for as long as the ports.
+    _services: (
+        publish_subscribe::PortFactory<S, T, ()>,
+        Vec<event::PortFactory<S>>,
+    ),
+    sent: u64,
+}
+
+impl<S: Service, T: Payload> Out<S, T> {
+    fn open(node: &Node<S>, spec: &StageSpec, link: usize) -> Result<Self, IoxError> {
+        let pubsub = open_pubsub::<S, T>(node, spec, link)?;
+        let publisher = pubsub
+            .publisher_builder()
+            .create()
+            .map_err(err("publisher"))?;
+        let mut names: Vec<String> = spec
+            .consumers_of(link)
+            .into_iter()
+            .map(|c| event_name(spec, link, c))
+            .collect();
+        names.dedup();
+        let mut events = Vec::new();
+        let mut notifiers = Vec::new();
+        for n in &names {
+            let ev = open_event(node, spec, n)?;
+            notifiers.push(ev.notifier_builder().create().map_err(err("notifier"))?);
+            events.push(ev);
+        }
+        Ok(Self {
+            publisher,
+            notifiers,
+            _services: (pubsub, events),
+            sent: 0,
+        })
+    }
+
+    /// Loans a zeroed sample, lets `fill` write it (the stamp last), sends it and rings.
+    fn send_with(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IoxError> {
+        let mut s = loan_zeroed(&self.publisher).map_err(err("loan"))?;
+        fill(s.payload_mut());
+        let stop = s.payload().sample_header().seq == STOP_SEQ;
+        s.send().map_err(err("send"))?;
+        for n in &self.notifiers {
+            n.notify().map_err(err("notify"))?;
+        }
+        if !stop {
+            self.sent += 1;
+        }
+        Ok(())
+    }
+}
+
+/// A consumer's ports.
+struct In<S: Service, T: Payload> {
+    subscriber: Subscriber<S, T, ()>,
+    listener: Listener<S>,
+    _services: (
+        publish_subscribe::PortFactory<S, T, ()>,
+        event::PortFactory<S>,
+    ),
+}
+
+impl<S: Service, T: Payload> In<S, T> {
+    fn open(node: &Node<S>, spec: &StageSpec, link: usize) -> Result<Self, IoxError> {
+        let pubsub = open_pubsub::<S, T>(node, spec, link)?;
+        let ev = open_event(
+            node,
+            spec,
+            &event_name(spec, link, (spec.index, spec.branch)),
+        )?;
+        let subscriber = pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(err("subscriber"))?;
+        let listener = ev.listener_builder().create().map_err(err("listener"))?;
+        Ok(Self {
+            subscriber,
+            listener,
+            _services: (pubsub, ev),
+        })
+    }
+
+    /// Drains the listener, then every buffered sample (stamping its receipt).
+    fn drain(
+        &self,
+        mut on: impl FnMut(&T, u64) -> Result<bool, IoxError>,
+    ) -> Result<Drained, IoxError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(err("listener try_wait"))?;
+        let mut d = Drained::default();
+        while let Some(s) = self.subscriber.receive().map_err(err("receive"))? {
+            let now = monotonic_now_ns();
+            d.stop |= on(s.payload(), now)?;
+            d.samples += 1;
+        }
+        Ok(d)
+    }
+}
+
+/// What one drain found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Drained {
+    /// Samples received.
+    pub samples: u64,
+    /// The stop marker was among them.
+    pub stop: bool,
+}
+
+fn node_of<S: Service>(spec: &StageSpec, cfg: &Config) -> Result<Node<S>, IoxError> {
+    let name = NodeName::new(&spec.name()).map_err(err("node name"))?;
+    NodeBuilder::new()
+        .name(&name)
+        .config(cfg)
+        .create::<S>()
+        .map_err(err("node"))
+}
+
+fn run_on<S: ChainService>(spec: &StageSpec, cfg: &Config) -> Result<StageReport, IoxError> {
+    let node = node_of::<S>(spec, cfg)?;
+    if spec.is_source() {
+        return source::<S>(&node, spec);
+    }
+    let (input, output) = (spec.input_kind(), spec.output_kind());
+    macro_rules! consume {
+        ($in:ty) => {
+            match output {
+                None => consume::<S, $in, Scan>(&node, spec, false),
+                Some(Kind::Landmark) => consume::<S, $in, LandmarkObservation>(&node, spec, true),
+                Some(Kind::Heading) => consume::<S, $in, HeadingEstimate>(&node, spec, true),
+                Some(Kind::Command) => consume::<S, $in, VelocityCommand>(&node, spec, true),
+                Some(Kind::Scan) => Err(IoxError {
+                    step: "stage",
+                    detail: "only the source publishes scans".into(),
+                }),
+            }
+        };
+    }
+    match input {
+        Some(Kind::Scan) => consume!(Scan),
+        Some(Kind::Landmark) => consume!(LandmarkObservation),
+        Some(Kind::Heading) => consume!(HeadingEstimate),
+        Some(Kind::Command) => consume!(VelocityCommand),
+        None => Err(IoxError {
+            step: "stage",
+            detail: "a consumer without input".into(),
+        }),
+    }
+}
+
+fn source<S: Service>(node: &Node<S>, spec: &StageSpec) -> Result<StageReport, IoxError> {
+    let mut out = Out::<S, Scan>::open(node, spec, 0)?;
+    announce_ready().map_err(err("ready"))?;
+    await_go().map_err(err("go"))?;
+    let pacer = Pacer::start(spec.rate_hz);
+    for seq in 0..spec.samples {
+        pacer.wait_for(seq);
+        out.send_with(|s| {
+            fill_scan(s, spec.beams, seq);
+            let now = monotonic_now_ns();
+            s.header = Header::source(seq, spec.role(), now, now);
+        })?;
+    }
+    out.send_with(|s| {
+        let now = monotonic_now_ns();
+        s.header = Header::source(STOP_SEQ, spec.role(), now, now);
+    })?;
+    let report = StageReport {
+        name: spec.name(),
+        sent: out.sent,
+        in_order: true,
+        stamps_monotonic: true,
+        ..StageReport::default()
+    };
+    crate::stage::finish(spec, report).map_err(err("done"))
+}
+
+/// A relay (`has_output`) or a sink reading `I` (and writing `O`).
+fn consume<S: ChainService, I: Payload, O: Payload>(
+    node: &Node<S>,
+    spec: &StageSpec,
+    has_output: bool,
+) -> Result<StageReport, IoxError> {
+    let link = spec.input_link().unwrap_or(0);
+    let input = In::<S, I>::open(node, spec, link)?;
+    let mut output = if has_output {
+        Some(Out::<S, O>::open(node, spec, spec.index)?)
+    } else {
+        None
+    };
+    let capacity = usize::try_from(spec.samples)
+        .unwrap_or(usize::MAX)
+        .min(1 << 24);
+    let mut rec = (!has_output).then(|| Recorder::new(spec.name(), capacity));
+    let mut seq = 0u64;
+    let role = spec.role();
+    let mut on_sample = |s: &I, now: u64| -> Result<bool, IoxError> {
+        if let Some(out) = output.as_mut() {
+            let stop = s.sample_header().seq == STOP_SEQ;
+            out.send_with(|o| relay(s, o, seq, role))?;
+            seq += 1;
+            Ok(stop)
+        } else if let Some(r) = rec.as_mut() {
+            Ok(r.record(s.sample_header(), now))
+        } else {
+            Ok(false)
+        }
+    };
+    announce_ready().map_err(err("ready"))?;
+    let lost = S::wait_loop(&input.listener, &mut || input.drain(&mut on_sample))?;
+    let received_sent = output.as_ref().map_or(0, |o| o.sent);
+    let mut report = match rec {
+        Some(r) => r.finish(&spec.record_path()).map_err(err("records"))?,
+        None => StageReport {
+            name: spec.name(),
+            sent: received_sent,
+            received: received_sent,
+            in_order: true,
+            stamps_monotonic: true,
+            ..StageReport::default()
+        },
+    };
+    report.lost_wakeups = lost;
+    crate::stage::finish(spec, report).map_err(err("done"))
+}
+
+/// How a chain's consumer blocks on its listener, per service variant.
+pub trait ChainService: Service {
+    /// Blocks for wake-ups and calls `on_wake` (a drain) after each until it finds the stop
+    /// marker, a signal arrives, or an error. Returns the number of **lost wake-ups**: drains
+    /// that were not woken by the listener (a missed deadline) and still found samples.
+    fn wait_loop(
+        listener: &Listener<Self>,
+        on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
+    ) -> Result<u64, IoxError>;
+}
+
+impl ChainService for ipc::Service {
+    /// The graph's pattern: the listener in a WaitSet with a deadline (the watchdog).
+    ///
+    /// A missed deadline drains too: iceoryx2 0.10.0's event can lose a wake-up for a WaitSet
+    /// (see the crate README), and then only the deadline brings the samples in.
+    fn wait_loop(
+        listener: &Listener<Self>,
+        on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
+    ) -> Result<u64, IoxError> {
+        let ws = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(err("waitset"))?;
+        let guard = ws
+            .attach_deadline(listener, DEADLINE)
+            .map_err(err("waitset attach"))?;
+        let mut failure = None;
+        let mut lost = 0u64;
+        let result = ws.wait_and_process(|id| {
+            let woken = id.has_event_from(&guard);
+            // A missed deadline (no wake-up for DEADLINE) is the watchdog; drain anyway.
+            if woken || id.has_missed_deadline(&guard) {
+                match on_wake() {
+                    Ok(d) => {
+                        if !woken && d.samples > 0 {
+                            lost += 1;
+                        }
+                        if d.stop {
+                            return CallbackProgression::Stop;
+                        }
+                    }
+                    Err(e) => {
+                        failure = Some(e);
+                        return CallbackProgression::Stop;
+                    }
+                }
+            }
+            CallbackProgression::Continue
+        });
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        result.map(|_| lost).map_err(err("waitset wait"))
+    }
+}
+
+impl ChainService for FutexTimedService {
+    /// `timed_wait(DEADLINE)`: blocks in `FUTEX_WAIT` until a notification or the deadline; a
+    /// wait that ends with nothing is the watchdog's "stale input" (the graph would command
+    /// zero velocity there). A drain that finds samples although the wait timed out counts as
+    /// a lost wake-up.
+    fn wait_loop(
+        listener: &Listener<Self>,
+        on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
+    ) -> Result<u64, IoxError> {
+        let mut lost = 0u64;
+        loop {
+            let mut woken = false;
+            if let Err(e) = listener.timed_wait(|_| woken = true, DEADLINE) {
+                if e == iceoryx2::port::listener::ListenerWaitError::InterruptSignal {
+                    return Ok(lost);
+                }
+                return Err(err("timed_wait")(e));
+            }
+            let d = on_wake()?;
+            if !woken && d.samples > 0 {
+                lost += 1;
+            }
+            if d.stop {
+                return Ok(lost);
+            }
+        }
+    }
+}
+
+impl ChainService for FutexService {
+    /// `blocking_wait` (`sem_wait`): the only blocking wait a futex listener has; no deadline.
+    fn wait_loop(
+        listener: &Listener<Self>,
+        on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
+    ) -> Result<u64, IoxError> {
+        loop {
+            if let Err(e) = listener.blocking_wait(|_| {}) {
+                // SIGTERM / SIGINT interrupt sem_wait: end like a WaitSet would.
+                if e == iceoryx2::port::listener::ListenerWaitError::InterruptSignal {
+                    return Ok(0);
+                }
+                return Err(err("blocking_wait")(e));
+            }
+            if on_wake()?.stop {
+                return Ok(0);
+            }
+        }
+    }
+}

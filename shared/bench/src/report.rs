@@ -1,0 +1,232 @@
+//! Results: percentile summaries of hdrhistograms, per-run results, and issue 6's JSON shape.
+
+use crate::config::{Pin, Transport};
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+/// A new latency histogram: 1 ns .. 60 s, 3 significant digits (callers ignore the error of a
+/// value beyond 60 s).
+pub fn new_histogram() -> Histogram<u64> {
+    // Not input dependent: these constant bounds are valid for hdrhistogram 7.
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("constant histogram bounds are valid")
+}
+
+/// Percentiles of a latency distribution, nanoseconds (issue 6's `e2e_ns` keys plus extras).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Summary {
+    /// Median.
+    pub p50: u64,
+    /// 90th percentile.
+    pub p90: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// 99.9th percentile.
+    pub p999: u64,
+    /// Largest.
+    pub max: u64,
+    /// Smallest.
+    pub min: u64,
+    /// Mean.
+    pub mean: f64,
+    /// Samples.
+    pub count: u64,
+}
+
+impl Summary {
+    /// The summary of `h` (all zero when empty).
+    pub fn of(h: &Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return Self::default();
+        }
+        Self {
+            p50: h.value_at_quantile(0.50),
+            p90: h.value_at_quantile(0.90),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+            min: h.min(),
+            mean: h.mean(),
+            count: h.len(),
+        }
+    }
+}
+
+/// One hop's latency (issue 6's `per_hop_ns` entry: `from`, `to`, `p50`, `p99`, plus the rest).
+#[derive(Debug, Clone, Serialize)]
+pub struct HopStats {
+    /// Publishing stage.
+    pub from: String,
+    /// Receiving stage.
+    pub to: String,
+    /// Median.
+    pub p50: u64,
+    /// 90th percentile.
+    pub p90: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// 99.9th percentile.
+    pub p999: u64,
+    /// Largest.
+    pub max: u64,
+    /// The histogram (for plots).
+    #[serde(skip)]
+    pub histogram: Histogram<u64>,
+}
+
+impl HopStats {
+    /// Stats of `h` for the hop `from` → `to`.
+    pub fn new(from: &str, to: &str, h: Histogram<u64>) -> Self {
+        let s = Summary::of(&h);
+        Self {
+            from: from.to_string(),
+            to: to.to_string(),
+            p50: s.p50,
+            p90: s.p90,
+            p99: s.p99,
+            p999: s.p999,
+            max: s.max,
+            histogram: h,
+        }
+    }
+}
+
+/// CPU used by one process of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessCpu {
+    /// The stage's name.
+    pub name: String,
+    /// CPU it was pinned to.
+    pub cpu: Option<usize>,
+    /// User + system CPU time (`wait4` rusage), nanoseconds.
+    pub cpu_ns: u64,
+    /// `cpu_ns` over the run's wall time (cores).
+    pub cores: f64,
+}
+
+/// The result of one chain run ([`run_chain`](crate::run_chain)); serialises to one entry of
+/// issue 6's `runs` (with extra fields).
+#[derive(Debug, Clone, Serialize)]
+pub struct ChainResult {
+    /// `"iceoryx2"` or `"uds-bincode"`.
+    pub transport: &'static str,
+    /// The exact variant, e.g. `iox2-ipc-max1`, `iox2-futex-max1`, `uds-bincode`.
+    pub variant: Transport,
+    /// Source rate, Hz; 0 for saturation.
+    pub rate_hz: f64,
+    /// Beams per scan.
+    pub beams: usize,
+    /// Subscribers of the first hop.
+    pub subscribers: usize,
+    /// CPU placement.
+    pub pin: Pin,
+    /// Links of the main chain.
+    pub hops: usize,
+    /// Samples measured at the final sink (warm-up excluded).
+    pub samples: u64,
+    /// Samples sent but not received, summed over every sink.
+    pub dropped: u64,
+    /// Samples the source sent (warm-up included).
+    pub sent: u64,
+    /// Received samples per second at the final sink over the publishing phase.
+    pub achieved_rate_hz: f64,
+    /// Scan published → received at the final sink.
+    pub e2e_ns: Summary,
+    /// Each link of the main chain (publish stamp → next publish stamp, or → receipt).
+    pub per_hop_ns: Vec<HopStats>,
+    /// The extra subscribers of the first link (scan published → received).
+    pub fanout_ns: Vec<HopStats>,
+    /// CPU per process.
+    pub cpu: Vec<ProcessCpu>,
+    /// Every sink saw strictly increasing sequence numbers and source stamps.
+    pub in_order: bool,
+    /// Every sample's stamps never went backwards.
+    pub stamps_monotonic: bool,
+    /// Lost wake-ups seen by the consumers (samples found only when a deadline passed).
+    pub lost_wakeups: u64,
+    /// Wall time from `go` to the last exit, seconds.
+    pub wall_s: f64,
+    /// 1-, 5- and 15-minute load averages when the run ended.
+    pub loadavg: [f64; 3],
+    /// The run's iceoryx2 prefix (its `/dev/shm` files were removed after the run).
+    pub prefix: String,
+    /// The end-to-end histogram (for plots).
+    #[serde(skip)]
+    pub e2e_histogram: Histogram<u64>,
+}
+
+/// Issue 6 §4's JSON document: `{"runs": [...], "floor_one_way_ns": {"p50", "p99"}}` (the
+/// floor's other percentiles and extra fields ride along).
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// The chain runs.
+    pub runs: Vec<ChainResult>,
+    /// The floor's one-way latency (the placement of the runs).
+    pub floor_one_way_ns: Summary,
+    /// What machine and load the numbers come from.
+    pub machine: Machine,
+}
+
+/// Where the numbers come from.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    /// CPUs available.
+    pub cpus: usize,
+    /// Kernel release (`/proc/sys/kernel/osrelease`).
+    pub kernel: String,
+    /// `CLOCK_MONOTONIC` at the report, ns (runs are comparable within one report only).
+    pub stamp_ns: u64,
+    /// Load averages at the report.
+    pub loadavg: [f64; 3],
+}
+
+impl Machine {
+    /// This machine now.
+    pub fn now() -> Self {
+        Self {
+            cpus: crate::sys::available_cpus(),
+            kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
+                .map(|s| s.trim().to_string())
+                .unwrap_or_default(),
+            stamp_ns: lodestar_msgs::monotonic_now_ns(),
+            loadavg: loadavg(),
+        }
+    }
+}
+
+/// The 1-, 5- and 15-minute load averages (`/proc/loadavg`; zeros if unreadable).
+pub fn loadavg() -> [f64; 3] {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let mut out = [0.0; 3];
+    for (o, w) in out.iter_mut().zip(text.split_whitespace()) {
+        *o = w.parse().unwrap_or(0.0);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summaries_of_known_values() {
+        let mut h = new_histogram();
+        for v in 1..=1000u64 {
+            h.record(v * 1000).unwrap();
+        }
+        let s = Summary::of(&h);
+        assert!((499_000..=501_000).contains(&s.p50), "{s:?}");
+        assert!((989_000..=991_000).contains(&s.p99), "{s:?}");
+        assert!(s.max >= 999_000 && s.count == 1000);
+        assert_eq!(Summary::of(&new_histogram()), Summary::default());
+        let hop = HopStats::new("scan", "landmarks", h);
+        let json = serde_json::to_value(&hop).unwrap();
+        assert_eq!(json["from"], "scan");
+        assert!(json.get("histogram").is_none());
+    }
+
+    #[test]
+    fn loadavg_reads_three_numbers() {
+        let l = loadavg();
+        assert!(l.iter().all(|v| *v >= 0.0));
+    }
+}

@@ -1,0 +1,175 @@
+//! Every transport carries a short chain (fan-out included) completely and in order, with hop
+//! stamps that never go backwards, and leaves nothing behind. No timing assertions: the machine
+//! is shared and noisy.
+
+use lodestar_bench::chain::{RUN_BASE, shm_leftovers};
+use lodestar_bench::{
+    ChainConfig, FloorConfig, Mechanism, Pin, Rate, Transport, run_chain, run_floor,
+};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn helper() -> Option<PathBuf> {
+    Some(PathBuf::from(env!("CARGO_BIN_EXE_lodestar-bench")))
+}
+
+fn short(transport: Transport) -> ChainConfig {
+    ChainConfig {
+        transport,
+        hops: 4,
+        beams: 256,
+        subscribers: 3,
+        rate: Rate::Hz(200.0),
+        duration: Duration::from_millis(150),
+        warmup: 5,
+        pin: Pin::None,
+        // Deep enough that a descheduled relay on a loaded machine loses nothing.
+        buffer: 64,
+        helper: helper(),
+        ..ChainConfig::default()
+    }
+}
+
+fn check(transport: Transport) {
+    let cfg = short(transport);
+    let r = run_chain(&cfg).unwrap_or_else(|e| panic!("{transport}: {e}"));
+    assert_eq!(r.sent, 30 + 5, "{transport}");
+    assert_eq!(r.dropped, 0, "{transport}: {r:?}");
+    assert_eq!(r.samples, 30, "{transport}");
+    assert!(r.in_order, "{transport}");
+    assert!(r.stamps_monotonic, "{transport}");
+    let hops: Vec<_> = r
+        .per_hop_ns
+        .iter()
+        .map(|h| (h.from.as_str(), h.to.as_str()))
+        .collect();
+    assert_eq!(
+        hops,
+        [
+            ("scan", "landmarks"),
+            ("landmarks", "orientation"),
+            ("orientation", "control"),
+            ("control", "motor")
+        ]
+    );
+    let fan: Vec<_> = r.fanout_ns.iter().map(|h| h.to.as_str()).collect();
+    assert_eq!(fan, ["recorder", "viewer"]);
+    assert_eq!(r.cpu.len(), 4 + 1 + 2);
+    assert!(r.e2e_ns.p50 > 0 && r.e2e_ns.max >= r.e2e_ns.p50);
+    assert!(
+        shm_leftovers(&r.prefix).is_empty(),
+        "{:?}",
+        shm_leftovers(&r.prefix)
+    );
+    assert!(!Path::new(RUN_BASE).join(&r.prefix).exists());
+    let json = serde_json::to_value(&r).unwrap();
+    for key in [
+        "transport",
+        "rate_hz",
+        "beams",
+        "subscribers",
+        "pin",
+        "hops",
+        "samples",
+        "dropped",
+    ] {
+        assert!(json.get(key).is_some(), "{key}");
+    }
+    for key in ["p50", "p90", "p99", "p999", "max"] {
+        assert!(json["e2e_ns"].get(key).is_some(), "{key}");
+    }
+    assert!(json["per_hop_ns"][0].get("p99").is_some());
+}
+
+#[test]
+fn uds_bincode_chain_delivers_everything_in_order() {
+    check(Transport::UdsBincode);
+}
+
+#[test]
+fn iceoryx2_ipc_default_chain_delivers_everything_in_order() {
+    check(Transport::IOX2_DEFAULT);
+}
+
+#[test]
+fn iceoryx2_ipc_max0_chain_delivers_everything_in_order() {
+    check(Transport::IOX2_MAX0);
+}
+
+#[test]
+fn iceoryx2_ipc_max1_chain_delivers_everything_in_order() {
+    check(Transport::IOX2_MAX1);
+}
+
+#[test]
+fn iceoryx2_futex_inbox_chain_delivers_everything_in_order() {
+    check(Transport::IOX2_FUTEX);
+}
+
+#[test]
+fn iceoryx2_futex_deadline_chain_delivers_everything_in_order() {
+    check(Transport::IOX2_FUTEX_DEADLINE);
+}
+
+#[test]
+fn a_single_hop_saturated_chain_ends() {
+    let cfg = ChainConfig {
+        hops: 1,
+        subscribers: 1,
+        rate: Rate::Saturation,
+        saturation_samples: 200,
+        ..short(Transport::IOX2_MAX1)
+    };
+    let r = run_chain(&cfg).unwrap();
+    eprintln!(
+        "saturated: lost wake-ups {} dropped {}",
+        r.lost_wakeups, r.dropped
+    );
+    assert_eq!(r.sent, 205);
+    assert!(r.in_order && r.stamps_monotonic);
+    assert!(shm_leftovers(&r.prefix).is_empty());
+}
+
+#[test]
+fn bad_configs_and_helpers_fail_cleanly() {
+    assert!(
+        run_chain(&ChainConfig {
+            hops: 0,
+            ..short(Transport::UdsBincode)
+        })
+        .is_err()
+    );
+    let missing = ChainConfig {
+        helper: Some("/nonexistent/lodestar-bench".into()),
+        ..short(Transport::UdsBincode)
+    };
+    assert!(run_chain(&missing).is_err());
+    // A helper that dies at once: the error names the stage, nothing hangs or is left running.
+    let dies = ChainConfig {
+        helper: Some("/bin/false".into()),
+        ..short(Transport::UdsBincode)
+    };
+    let e = run_chain(&dies).unwrap_err().to_string();
+    assert!(e.contains("ended early"), "{e}");
+}
+
+#[test]
+fn floor_both_mechanisms() {
+    for mechanism in Mechanism::ALL {
+        let r = run_floor(&FloorConfig {
+            mechanism,
+            pin: Pin::Same,
+            round_trips: 200,
+            warmup: 10,
+            rate: if mechanism == Mechanism::Futex {
+                Rate::Hz(2000.0)
+            } else {
+                Rate::Saturation
+            },
+            helper: helper(),
+        })
+        .unwrap();
+        assert_eq!(r.one_way_ns.count, 400);
+        assert!(r.one_way_ns.p50 > 0);
+    }
+}
