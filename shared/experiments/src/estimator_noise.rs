@@ -27,7 +27,8 @@ use crate::plot::{self, LineChart, Series};
 use crate::table::{Table, fmt_num};
 use crate::table1::DisturbanceKind;
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, files_json, num,
+    trial_seeds,
 };
 use lodestar_algo::detector::{Detector, DetectorConfig};
 use lodestar_algo::estimator::{FusedConfig, FusedEstimator, GeometricEstimator, OdometryHeading};
@@ -519,18 +520,15 @@ pub fn markdown(r: &Results) -> String {
             .filter_map(|&d| r.case(source, Scenario::DrivePast, d))
             .map(|c| c.summary.reading_rms_m)
             .fold(0.0, f64::max);
-        let lost: Vec<f64> = r
-            .cases
-            .iter()
-            .filter(|c| c.source == source)
-            .map(|c| c.summary.lost_fraction)
-            .collect();
-        let rejected: Vec<f64> = r
-            .cases
-            .iter()
-            .filter(|c| c.source == source)
-            .map(|c| c.summary.rejected_per_trial)
-            .collect();
+        let of_source = |f: fn(&Summary) -> f64| -> Vec<f64> {
+            r.cases
+                .iter()
+                .filter(|c| c.source == source)
+                .map(|c| f(&c.summary))
+                .collect()
+        };
+        let lost = of_source(|s| s.lost_fraction);
+        let rejected = of_source(|s| s.rejected_per_trial);
         let (mean_ratio, max_ratio) = r.fused_to_paper(source);
         t.note(format!(
             "Cells: √(mean MSE of ε_θ = θ̂ − θ over each run) / mean |ε_θ| at the end, degrees. Fused RMS ÷ paper RMS: mean {} over the 12 cases, worst {}.",
@@ -635,7 +633,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
             "landmark_diameter_m": LANDMARK_DIAMETER_M,
             "fused": fused,
         },
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
@@ -645,20 +643,12 @@ pub fn error_chart(c: &Case) -> LineChart {
         .iter()
         .enumerate()
         .map(|(i, name)| {
-            let mut points = vec![(0.0, 0.0)];
-            points.extend(
-                c.first
-                    .t_s
-                    .iter()
-                    .copied()
-                    .zip(c.first.eps_rad[i].iter().map(|e| e.to_degrees())),
-            );
-            Series {
-                label: (*name).to_string(),
-                points,
-                step: true,
-                color: Some(i),
-            }
+            Series::held(
+                (*name).to_string(),
+                Some(i),
+                &c.first.t_s,
+                c.first.eps_rad[i].iter().map(|e| e.to_degrees()),
+            )
         })
         .collect();
     LineChart {
@@ -677,42 +667,28 @@ pub fn error_chart(c: &Case) -> LineChart {
 
 /// `lodestar experiment estimator-noise`.
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::EstimatorNoise)?;
-    let total = (ReadingSource::ALL.len() * Scenario::ALL.len() * COLUMNS.len()) as u64;
-    let progress = Progress::new(opts.progress, total, "estimator-noise");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
+    let mut s = Session::new(ExperimentName::EstimatorNoise, opts)?;
+    let total = ReadingSource::ALL.len() * Scenario::ALL.len() * COLUMNS.len();
+    let r = s.compute(total, compute)?;
     for scenario in Scenario::ALL {
         if let Some(c) = r.case(ReadingSource::Detector, scenario, Some(DisturbanceKind::G)) {
             let name = format!(
                 "estimator_noise_{}_g.svg",
                 scenario.as_str().replace('-', "_")
             );
-            emit_svg(opts, &mut files, &name, || {
-                plot::line_chart(&error_chart(c))
-            })?;
+            s.svg(&name, || plot::line_chart(&error_chart(c)))?;
         }
     }
-    Ok(Outcome {
-        name: ExperimentName::EstimatorNoise,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn hidden() -> Progress {
-        Progress::new(crate::ProgressMode::Hidden, 0, "")
-    }
-
     #[test]
     fn odometry_is_exact_without_disturbance_and_fused_beats_the_paper_method() {
-        let p = hidden();
+        let p = Progress::hidden();
         let r = compute_with(
             2,
             9,
@@ -788,8 +764,14 @@ mod tests {
                             odometry_bias_walk_rad: walk,
                             ..FusedConfig::default()
                         };
-                        let r = compute_with(30, 1, cfg, &[ReadingSource::Detector], &hidden())
-                            .unwrap();
+                        let r = compute_with(
+                            30,
+                            1,
+                            cfg,
+                            &[ReadingSource::Detector],
+                            &Progress::hidden(),
+                        )
+                        .unwrap();
                         let ratios: Vec<String> = r
                             .cases
                             .iter()
@@ -811,7 +793,7 @@ mod tests {
     #[test]
     #[ignore]
     fn print_tables() {
-        let r = compute(30, 1, &hidden()).unwrap();
+        let r = compute(30, 1, &Progress::hidden()).unwrap();
         println!("{}", markdown(&r));
     }
 }

@@ -23,7 +23,8 @@ use crate::plot::{self, LineChart, Series};
 use crate::table::{Table, cell, fmt_num};
 use crate::table1::{DisturbanceKind, LANDMARK};
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, files_json, num,
+    trial_seeds,
 };
 use lodestar_algo::estimator::GeometricEstimator;
 use lodestar_algo::geometry::{Pose, world_to_reduced};
@@ -194,7 +195,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         "trials": r.trials,
         "rates": rates,
         "paper_bound_rad": paper::ESTIMATOR_RATE_BOUND_RAD,
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
@@ -208,14 +209,12 @@ pub fn figure6(r: &Results, euler: bool) -> LineChart {
     };
     let series = (0..3)
         .map(|i| {
-            let mut points = vec![(0.0, 0.0)];
-            points.extend(r.first.t_s.iter().copied().zip(eps[i].iter().copied()));
-            Series {
-                label: format!("{} Hz", paper::ESTIMATOR_RATE_HZ[i]),
-                points,
-                step: true,
-                color: None,
-            }
+            Series::held(
+                format!("{} Hz", paper::ESTIMATOR_RATE_HZ[i]),
+                None,
+                &r.first.t_s,
+                eps[i].iter().copied(),
+            )
         })
         .collect();
     let b = paper::ESTIMATOR_RATE_BOUND_RAD;
@@ -233,23 +232,15 @@ pub fn figure6(r: &Results, euler: bool) -> LineChart {
 
 /// `lodestar experiment estimator-rate`.
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::EstimatorRate)?;
-    let progress = Progress::new(opts.progress, trials as u64, "estimator-rate");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
-    emit_svg(opts, &mut files, "estimator_rate_fig6.svg", || {
-        plot::line_chart(&figure6(&r, false))
-    })?;
-    emit_svg(opts, &mut files, "estimator_rate_fig6_euler.svg", || {
-        plot::line_chart(&figure6(&r, true))
-    })?;
-    Ok(Outcome {
-        name: ExperimentName::EstimatorRate,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    let mut s = Session::new(ExperimentName::EstimatorRate, opts)?;
+    let r = s.compute(s.trials(), compute)?;
+    for (name, euler) in [
+        ("estimator_rate_fig6.svg", false),
+        ("estimator_rate_fig6_euler.svg", true),
+    ] {
+        s.svg(name, || plot::line_chart(&figure6(&r, euler)))?;
+    }
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
@@ -258,7 +249,7 @@ mod tests {
 
     #[test]
     fn error_grows_as_the_rate_drops_and_is_exact_at_the_simulation_rate() {
-        let p = Progress::new(crate::ProgressMode::Hidden, 0, "");
+        let p = Progress::hidden();
         let r = compute(3, 4, &p).unwrap();
         assert!(r.mse_rad2[0] < 1e-20, "{:?}", r.mse_rad2);
         assert!(r.mse_rad2[0] < r.mse_rad2[1] && r.mse_rad2[1] < r.mse_rad2[2]);
@@ -272,7 +263,7 @@ mod tests {
     /// 20 Hz (3.85e-7 rad²), where the exact plant gives rounding error.
     #[test]
     fn euler_plant_gives_the_papers_order_of_magnitude_at_20_hz() {
-        let p = Progress::new(crate::ProgressMode::Hidden, 0, "");
+        let p = Progress::hidden();
         let r = compute(30, 8, &p).unwrap();
         let paper = paper::ESTIMATOR_RATE_MSE_RAD2[0];
         assert!(

@@ -2,9 +2,10 @@
 //! reference against the trapezoidal velocity profile, and replanning under disturbances.
 //!
 //! # Setup
-//! Every variant runs the same random goals and landmarks as [`missions`](crate::missions)
-//! ([`Draw::from_seed`], the same trial seeds for the same master seed), through the in-process
-//! mission runner at 20 Hz with the geometric estimator and hold feedforward.
+//! Every variant runs the same random goals and landmarks as [`missions`]
+//! ([`missions::draws`], the same trial seeds for the same master seed), through the in-process
+//! mission runner at 20 Hz with the geometric estimator and hold feedforward; the trials, their
+//! statistics and the rows they share are `missions`' ([`run_batch`], [`Summary`]).
 //!
 //! **Profiles** (first table): `cosine` (the paper's, `f = 1`), `trapezoid` (the P3-DX's wheel
 //! acceleration bound `a_max = 0.3 m/s²` from the robot profile, cruise at
@@ -22,16 +23,18 @@
 //! acceleration; the peak wheel acceleration is the largest change of a commanded wheel speed
 //! between control ticks over the period.
 
-use crate::missions::{Draw, NEAR_POSITION_M, NEAR_YAW_DEG, SUCCESS_POSITION_M, SUCCESS_YAW_DEG};
+use crate::missions::{
+    self, Draw, SUCCESS_POSITION_M, SUCCESS_YAW_DEG, Summary, Trial, cells, run_batch,
+    spread_cells, spread_json, summary_json, summary_rows,
+};
 use crate::plot::{self, PointGroup};
-use crate::stats::Spread;
-use crate::table::{Table, fmt_num};
+use crate::table::Table;
 use crate::table1::DisturbanceKind;
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, files_json, num,
 };
 use lodestar_algo::control::{Gains, Limits, TRAPEZOID_SPEED_FRACTION};
-use lodestar_algo::mission::{self, MissionConfig, ReplanPolicy};
+use lodestar_algo::mission::{MissionConfig, ReplanPolicy};
 use lodestar_algo::sim::SimConfig;
 use serde_json::json;
 
@@ -178,113 +181,9 @@ impl Variant {
     }
 }
 
-/// The outcome of one mission.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trial {
-    /// The runner's error, if it refused the mission (the numbers are then NaN).
-    pub error: Option<String>,
-    /// Every primitive of the last attempt ended.
-    pub done: bool,
-    /// Final position error (ground truth), metres.
-    pub position_error_m: f64,
-    /// Final heading error (ground truth), degrees, absolute.
-    pub yaw_error_deg: f64,
-    /// Executed / optimal time.
-    pub time_ratio: f64,
-    /// Peak commanded wheel speed, m/s.
-    pub peak_wheel_m_s: f64,
-    /// Peak commanded wheel acceleration, m/s².
-    pub peak_accel_m_s2: f64,
-    /// Executions (1 + corrective plans).
-    pub attempts: usize,
-}
-
-impl Trial {
-    /// The `missions` success criterion.
-    pub fn success(&self) -> bool {
-        self.error.is_none()
-            && self.done
-            && self.position_error_m < SUCCESS_POSITION_M
-            && self.yaw_error_deg < SUCCESS_YAW_DEG
-    }
-
-    /// The looser `missions` criterion.
-    pub fn near(&self) -> bool {
-        self.error.is_none()
-            && self.done
-            && self.position_error_m < NEAR_POSITION_M
-            && self.yaw_error_deg < NEAR_YAW_DEG
-    }
-}
-
 /// Runs `variant` on `draw`.
 pub fn run_trial(variant: &Variant, draw: &Draw) -> Trial {
-    match mission::run(variant.config(draw)) {
-        Ok(r) => Trial {
-            error: None,
-            done: r.outcome == mission::Outcome::Done,
-            position_error_m: r.position_error_m,
-            yaw_error_deg: r.yaw_error_rad.abs().to_degrees(),
-            time_ratio: r.executed_time_s / r.optimal_time_s,
-            peak_wheel_m_s: r.peak_wheel_speed_m_s,
-            peak_accel_m_s2: r.peak_wheel_accel_m_s2,
-            attempts: r.attempts.len(),
-        },
-        Err(e) => Trial {
-            error: Some(e.to_string()),
-            done: false,
-            position_error_m: f64::NAN,
-            yaw_error_deg: f64::NAN,
-            time_ratio: f64::NAN,
-            peak_wheel_m_s: f64::NAN,
-            peak_accel_m_s2: f64::NAN,
-            attempts: 0,
-        },
-    }
-}
-
-/// The statistics of one variant.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Summary {
-    /// Successful missions / missions.
-    pub success_rate: f64,
-    /// Missions within the looser criterion / missions.
-    pub near_rate: f64,
-    /// Missions the runner refused or that hit the time limit.
-    pub failed: usize,
-    /// Final position error, metres.
-    pub position_error_m: Spread,
-    /// Final heading error, degrees.
-    pub yaw_error_deg: Spread,
-    /// Executed / optimal time.
-    pub time_ratio: Spread,
-    /// Mean executed / optimal time.
-    pub time_ratio_mean: f64,
-    /// Peak wheel speed per mission, m/s.
-    pub peak_wheel_m_s: Spread,
-    /// Peak wheel acceleration per mission, m/s².
-    pub peak_accel_m_s2: Spread,
-    /// Mean executions per mission.
-    pub attempts_mean: f64,
-}
-
-fn summarize(trials: &[Trial]) -> Summary {
-    let ok: Vec<&Trial> = trials.iter().filter(|t| t.error.is_none()).collect();
-    let col = |f: fn(&Trial) -> f64| ok.iter().map(|t| f(t)).collect::<Vec<f64>>();
-    let n = trials.len().max(1) as f64;
-    let ratios = col(|t| t.time_ratio);
-    Summary {
-        success_rate: trials.iter().filter(|t| t.success()).count() as f64 / n,
-        near_rate: trials.iter().filter(|t| t.near()).count() as f64 / n,
-        failed: trials.iter().filter(|t| !t.done).count(),
-        position_error_m: Spread::of(&col(|t| t.position_error_m)),
-        yaw_error_deg: Spread::of(&col(|t| t.yaw_error_deg)),
-        time_ratio_mean: ratios.iter().sum::<f64>() / ratios.len().max(1) as f64,
-        time_ratio: Spread::of(&ratios),
-        peak_wheel_m_s: Spread::of(&col(|t| t.peak_wheel_m_s)),
-        peak_accel_m_s2: Spread::of(&col(|t| t.peak_accel_m_s2)),
-        attempts_mean: ok.iter().map(|t| t.attempts as f64).sum::<f64>() / ok.len().max(1) as f64,
-    }
+    Trial::run(draw, variant.config(draw))
 }
 
 /// The results of one table: `(variant, summary, trials)` per column.
@@ -303,22 +202,12 @@ pub struct Results {
 
 /// Runs `trials` missions per variant (the `missions` draws of `seed`).
 pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results, ExperimentError> {
-    let draws: Vec<Draw> = trial_seeds(seed, 0, trials)
-        .into_iter()
-        .map(Draw::from_seed)
-        .collect();
+    let draws = missions::draws(seed, trials);
     let table = |vs: &[Variant]| -> Columns {
         vs.iter()
             .map(|var| {
-                let ts: Vec<Trial> = draws
-                    .iter()
-                    .map(|d| {
-                        let t = run_trial(var, d);
-                        progress.inc();
-                        t
-                    })
-                    .collect();
-                (*var, summarize(&ts), ts)
+                let (summary, ts) = run_batch(&draws, |d| var.config(d), progress);
+                (*var, summary, ts)
             })
             .collect()
     };
@@ -329,62 +218,35 @@ pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results,
     })
 }
 
-fn spread_cells(s: &Spread, scale: f64) -> String {
-    format!(
-        "{} / {} / {}",
-        fmt_num(s.median * scale),
-        fmt_num(s.p90 * scale),
-        fmt_num(s.max * scale)
-    )
-}
-
 fn table_of(title: String, cols: &Columns, replan: bool) -> Table {
     let mut header = vec!["statistic"];
     header.extend(cols.iter().map(|c| c.0.header));
     let mut t = Table::new(title, &header);
-    let row = |f: &dyn Fn(&Summary) -> String| -> Vec<String> {
-        cols.iter().map(|(_, s, _)| f(s)).collect()
-    };
-    t.row(
-        format!("success (< {SUCCESS_POSITION_M} m and < {SUCCESS_YAW_DEG}°)"),
-        row(&|s| format!("{:.0} %", 100.0 * s.success_rate)),
-    );
-    t.row(
-        format!("within {NEAR_POSITION_M} m and {NEAR_YAW_DEG}°"),
-        row(&|s| format!("{:.0} %", 100.0 * s.near_rate)),
-    );
-    t.row(
-        "final position error [mm] median / p90 / max",
-        row(&|s| spread_cells(&s.position_error_m, 1000.0)),
-    );
-    t.row(
-        "final heading error [°] median / p90 / max",
-        row(&|s| spread_cells(&s.yaw_error_deg, 1.0)),
-    );
-    t.row(
-        "executed / optimal time median / p90 / max",
-        row(&|s| spread_cells(&s.time_ratio, 1.0)),
-    );
+    let columns: Vec<&Summary> = cols.iter().map(|c| &c.1).collect();
+    summary_rows(&mut t, &columns);
     t.row(
         "executed / optimal time mean",
-        row(&|s| format!("{:.3}", s.time_ratio_mean)),
+        cells(&columns, |s| format!("{:.3}", s.time_ratio_mean)),
     );
     if replan {
         t.row(
             "executions per mission (mean)",
-            row(&|s| format!("{:.2}", s.attempts_mean)),
+            cells(&columns, |s| format!("{:.2}", s.attempts_mean)),
         );
     } else {
         t.row(
             "peak wheel speed [m/s] median / p90 / max",
-            row(&|s| spread_cells(&s.peak_wheel_m_s, 1.0)),
+            cells(&columns, |s| spread_cells(&s.peak_wheel_m_s, 1.0)),
         );
         t.row(
             "peak wheel accel [m/s²] median / p90 / max",
-            row(&|s| spread_cells(&s.peak_accel_m_s2, 1.0)),
+            cells(&columns, |s| spread_cells(&s.peak_accel_m_s2, 1.0)),
         );
     }
-    t.row("time limit or refused", row(&|s| s.failed.to_string()));
+    t.row(
+        "time limit or refused",
+        cells(&columns, |s| s.failed().to_string()),
+    );
     t
 }
 
@@ -412,28 +274,19 @@ pub fn markdown(r: &Results) -> String {
     format!("{}\n{}", a.to_markdown(), b.to_markdown())
 }
 
-fn spread_json(s: &Spread) -> serde_json::Value {
-    json!({"median": num(s.median), "p90": num(s.p90), "max": num(s.max)})
-}
-
 fn columns_json(cols: &Columns) -> serde_json::Value {
     let mut m = serde_json::Map::new();
     for (v, s, _) in cols {
-        m.insert(
-            v.key.to_string(),
-            json!({
-                "success_rate": num(s.success_rate),
-                "near_rate": num(s.near_rate),
-                "failed": s.failed,
-                "position_error_m": spread_json(&s.position_error_m),
-                "yaw_error_deg": spread_json(&s.yaw_error_deg),
-                "time_ratio": spread_json(&s.time_ratio),
-                "time_ratio_mean": num(s.time_ratio_mean),
-                "peak_wheel_m_s": spread_json(&s.peak_wheel_m_s),
-                "peak_wheel_accel_m_s2": spread_json(&s.peak_accel_m_s2),
-                "executions_mean": num(s.attempts_mean),
-            }),
+        let mut c = summary_json(s);
+        c.insert("failed".into(), json!(s.failed()));
+        c.insert("time_ratio_mean".into(), num(s.time_ratio_mean));
+        c.insert("peak_wheel_m_s".into(), spread_json(&s.peak_wheel_m_s));
+        c.insert(
+            "peak_wheel_accel_m_s2".into(),
+            spread_json(&s.peak_accel_m_s2),
         );
+        c.insert("executions_mean".into(), num(s.attempts_mean));
+        m.insert(v.key.to_string(), serde_json::Value::Object(c));
     }
     serde_json::Value::Object(m)
 }
@@ -447,26 +300,23 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         "success_criterion": {"position_m": SUCCESS_POSITION_M, "yaw_deg": SUCCESS_YAW_DEG},
         "profiles": columns_json(&r.profiles),
         "replanning": columns_json(&r.replan),
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
 /// `lodestar experiment execution-profile` (`--trials`, default [`DEFAULT_TRIALS`]).
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::ExecutionProfile)?;
+    let mut s = Session::new(ExperimentName::ExecutionProfile, opts)?;
     let n_var = PROFILE_VARIANTS.len() + REPLAN_VARIANTS.len();
-    let progress = Progress::new(opts.progress, (trials * n_var) as u64, "execution-profile");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
-    emit_svg(opts, &mut files, "execution_profile_time.svg", || {
+    let r = s.compute(s.trials() * n_var, compute)?;
+    s.svg("execution_profile_time.svg", || {
         let groups: Vec<PointGroup> = r.profiles[..3]
             .iter()
             .map(|(v, _, ts)| PointGroup {
                 label: v.header.to_string(),
                 points: ts
                     .iter()
-                    .map(|t| (t.peak_accel_m_s2, t.time_ratio))
+                    .map(|t| (t.peak_accel_m_s2, t.time_ratio()))
                     .collect(),
             })
             .collect();
@@ -477,25 +327,16 @@ pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
             &groups,
         )
     })?;
-    Ok(Outcome {
-        name: ExperimentName::ExecutionProfile,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn hidden() -> Progress {
-        Progress::new(crate::ProgressMode::Hidden, 0, "")
-    }
-
     #[test]
     fn trapezoid_is_accurate_within_its_bounds_and_replanning_does_not_lose_successes() {
-        let r = compute(4, 3, &hidden()).unwrap();
+        let r = compute(4, 3, &Progress::hidden()).unwrap();
         let get = |cols: &Columns, k: &str| cols.iter().find(|c| c.0.key == k).unwrap().1.clone();
         let cos = get(&r.profiles, "cosine_ND");
         let trap = get(&r.profiles, "trapezoid_ND");
@@ -517,7 +358,7 @@ mod tests {
     #[test]
     #[ignore]
     fn print_execution_profile() {
-        let r = compute(DEFAULT_TRIALS, 1, &hidden()).unwrap();
+        let r = compute(DEFAULT_TRIALS, 1, &Progress::hidden()).unwrap();
         println!("{}", markdown(&r));
     }
 }

@@ -12,7 +12,8 @@
 //! # Layout
 //! - [`ExperimentName`]: the registry; [`run`] dispatches on it.
 //! - [`estimator_rate`] (Section 8.1, Figure 6), [`table1`] (Section 8.2, Table 1), [`table2`]
-//!   (Section 8.3, Table 2), [`missions`] (random goals through the mission runner).
+//!   (Section 8.3, Table 2), [`missions`] (random goals through the mission runner; its batch of
+//!   missions also serves [`execution_profile`]), [`estimator_noise`].
 //! - [`paper`]: the published numbers, as constants with their source.
 //! - [`euler`]: the forward-Euler plant, our hypothesis of the paper's simulator.
 //! - [`table`]: the markdown writer; [`plot`]: SVG plots; [`progress`]: the progress bar;
@@ -236,18 +237,104 @@ pub fn trial_seeds(seed: u64, stream: u64, n: usize) -> Vec<u64> {
     (0..n).map(|_| rng.next_u64()).collect()
 }
 
-/// Writes an SVG into the run's output directory, if it has one, and records the path.
-pub(crate) fn emit_svg(
-    opts: &RunOptions,
-    files: &mut Vec<PathBuf>,
-    name: &str,
-    svg: impl FnOnce() -> Result<String, ExperimentError>,
-) -> Result<(), ExperimentError> {
-    if let Some(dir) = &opts.out_dir {
-        let text = svg()?;
-        files.push(plot::write_svg(dir, name, &text)?);
+/// One run of an experiment from its [`RunOptions`]: the number of trials, the progress bar, the
+/// plots written, and at the end its [`Outcome`].
+pub(crate) struct Session<'a> {
+    name: ExperimentName,
+    opts: &'a RunOptions,
+    /// The number of trials (`--trials`, or the experiment's default).
+    trials: usize,
+    files: Vec<PathBuf>,
+}
+
+impl<'a> Session<'a> {
+    /// A run of `name` with `opts` (the trials checked to be at least 1).
+    pub(crate) fn new(name: ExperimentName, opts: &'a RunOptions) -> Result<Self, ExperimentError> {
+        Ok(Self {
+            name,
+            opts,
+            trials: opts.trials_for(name)?,
+            files: Vec::new(),
+        })
     }
-    Ok(())
+
+    /// The number of trials.
+    pub(crate) fn trials(&self) -> usize {
+        self.trials
+    }
+
+    /// Runs the experiment's `compute(trials, seed, progress)` under a progress bar of `steps`
+    /// steps labelled with the experiment's name.
+    pub(crate) fn compute<R>(
+        &self,
+        steps: usize,
+        compute: fn(usize, u64, &Progress) -> Result<R, ExperimentError>,
+    ) -> Result<R, ExperimentError> {
+        let progress = Progress::new(self.opts.progress, steps as u64, self.name.as_str());
+        let r = compute(self.trials, self.opts.seed, &progress)?;
+        progress.finish();
+        Ok(r)
+    }
+
+    /// Writes the SVG `svg` renders as `name` into the output directory, if the run has one
+    /// (rendering it only then), and records the path.
+    pub(crate) fn svg(
+        &mut self,
+        name: &str,
+        svg: impl FnOnce() -> Result<String, ExperimentError>,
+    ) -> Result<(), ExperimentError> {
+        if let Some(dir) = &self.opts.out_dir {
+            let text = svg()?;
+            self.files.push(plot::write_svg(dir, name, &text)?);
+        }
+        Ok(())
+    }
+
+    /// The outcome: the experiment's `markdown` and `to_json(results, seed, files)` of `r`, and
+    /// the plots written.
+    pub(crate) fn outcome<R>(
+        self,
+        r: &R,
+        markdown: fn(&R) -> String,
+        to_json: fn(&R, u64, &[PathBuf]) -> serde_json::Value,
+    ) -> Outcome {
+        Outcome {
+            name: self.name,
+            markdown: markdown(r),
+            json: to_json(r, self.opts.seed, &self.files),
+            files: self.files,
+        }
+    }
+}
+
+/// The `"files"` entry of an experiment's JSON: the paths written, as strings.
+pub(crate) fn files_json(files: &[PathBuf]) -> serde_json::Value {
+    files.iter().map(|p| p.display().to_string()).collect()
+}
+
+/// The root of an increasing `f` on `[lo, hi]` by 50 bisection steps (`lo` if `f(lo) ≥ 0`, `hi`
+/// if `f(hi) ≤ 0`): how the calibrations fit a gain to one of the paper's numbers.
+pub(crate) fn bisect<E>(
+    mut f: impl FnMut(f64) -> Result<f64, E>,
+    lo: f64,
+    hi: f64,
+) -> Result<f64, E> {
+    if f(lo)? >= 0.0 {
+        return Ok(lo);
+    }
+    if f(hi)? <= 0.0 {
+        return Ok(hi);
+    }
+    let (mut lo, mut hi) = (lo, hi);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid)? < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(0.5 * (lo + hi))
 }
 
 /// A JSON number that is `null` when not finite (JSON has no NaN).

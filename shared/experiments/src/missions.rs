@@ -15,6 +15,9 @@
 //!   [`SUCCESS_POSITION_M`] and the heading within [`SUCCESS_YAW_DEG`] of the goal (ground truth),
 //!   the closed-loop criterion of issue 3 §6.
 //!
+//! The batch of missions — [`draws`], [`Trial`], [`Summary`], [`run_batch`] and the table rows
+//! and JSON they share — serves [`execution_profile`](crate::execution_profile) too.
+//!
 //! The paper has no such experiment; its robot (Section 9) ended "within a few cm in x, y and
 //! centiradians in ϕ" of its goals.
 
@@ -23,7 +26,8 @@ use crate::stats::Spread;
 use crate::table::{Table, fmt_num};
 use crate::table1::DisturbanceKind;
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, files_json, num,
+    trial_seeds,
 };
 use lodestar_algo::control::{Gains, Mode};
 use lodestar_algo::geometry::frames::{Rep103Point, Rep103Pose};
@@ -121,26 +125,67 @@ pub fn config(key: &str, draw: &Draw) -> MissionConfig {
     }
 }
 
-/// The outcome of one mission.
+/// The outcome of one mission (of `missions` or of `execution-profile`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trial {
     /// The draw.
     pub draw: Draw,
     /// `None` if the mission could not run (the runner's error), else the numbers below.
     pub error: Option<String>,
-    /// Every primitive ended (not the time limit).
+    /// Every primitive (of the last attempt) ended, not the time limit.
     pub done: bool,
-    /// Final position error, metres.
+    /// Final position error (ground truth), metres.
     pub position_error_m: f64,
-    /// Final heading error, degrees (absolute).
+    /// Final heading error (ground truth), degrees (absolute).
     pub yaw_error_deg: f64,
     /// Executed time, seconds.
     pub executed_time_s: f64,
     /// The planner's optimal time, seconds.
     pub optimal_time_s: f64,
+    /// Peak commanded wheel speed, m/s.
+    pub peak_wheel_m_s: f64,
+    /// Peak commanded wheel acceleration, m/s².
+    pub peak_accel_m_s2: f64,
+    /// Executions (1 + corrective plans).
+    pub attempts: usize,
 }
 
 impl Trial {
+    /// Runs the mission `cfg`, made for `draw`, through the mission runner.
+    pub fn run(draw: &Draw, cfg: MissionConfig) -> Self {
+        match mission::run(cfg) {
+            Ok(r) => Trial {
+                draw: *draw,
+                error: None,
+                done: r.outcome == mission::Outcome::Done,
+                position_error_m: r.position_error_m,
+                yaw_error_deg: r.yaw_error_rad.abs().to_degrees(),
+                executed_time_s: r.executed_time_s,
+                optimal_time_s: r.optimal_time_s,
+                peak_wheel_m_s: r.peak_wheel_speed_m_s,
+                peak_accel_m_s2: r.peak_wheel_accel_m_s2,
+                attempts: r.attempts.len(),
+            },
+            Err(e) => Trial {
+                draw: *draw,
+                error: Some(e.to_string()),
+                done: false,
+                position_error_m: f64::NAN,
+                yaw_error_deg: f64::NAN,
+                executed_time_s: f64::NAN,
+                optimal_time_s: f64::NAN,
+                peak_wheel_m_s: f64::NAN,
+                peak_accel_m_s2: f64::NAN,
+                attempts: 0,
+            },
+        }
+    }
+
+    /// Executed / optimal time.
+    pub fn time_ratio(&self) -> f64 {
+        self.executed_time_s / self.optimal_time_s
+    }
+
     /// Whether the mission met the success criterion.
     pub fn success(&self) -> bool {
         self.error.is_none()
@@ -160,29 +205,10 @@ impl Trial {
 
 /// Runs variant `key` on `draw`.
 pub fn run_trial(key: &str, draw: &Draw) -> Trial {
-    match mission::run(config(key, draw)) {
-        Ok(r) => Trial {
-            draw: *draw,
-            error: None,
-            done: r.outcome == mission::Outcome::Done,
-            position_error_m: r.position_error_m,
-            yaw_error_deg: r.yaw_error_rad.abs().to_degrees(),
-            executed_time_s: r.executed_time_s,
-            optimal_time_s: r.optimal_time_s,
-        },
-        Err(e) => Trial {
-            draw: *draw,
-            error: Some(e.to_string()),
-            done: false,
-            position_error_m: f64::NAN,
-            yaw_error_deg: f64::NAN,
-            executed_time_s: f64::NAN,
-            optimal_time_s: f64::NAN,
-        },
-    }
+    Trial::run(draw, config(key, draw))
 }
 
-/// The statistics of one variant.
+/// The statistics of one variant over its missions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
     /// Successful missions / missions.
@@ -199,21 +225,70 @@ pub struct Summary {
     pub yaw_error_deg: Spread,
     /// Executed time / optimal time.
     pub time_ratio: Spread,
+    /// Mean executed / optimal time.
+    pub time_ratio_mean: f64,
+    /// Peak wheel speed per mission, m/s.
+    pub peak_wheel_m_s: Spread,
+    /// Peak wheel acceleration per mission, m/s².
+    pub peak_accel_m_s2: Spread,
+    /// Mean executions per mission.
+    pub attempts_mean: f64,
 }
 
-fn summarize(trials: &[Trial]) -> Summary {
-    let ok: Vec<&Trial> = trials.iter().filter(|t| t.error.is_none()).collect();
-    let col = |f: fn(&Trial) -> f64| ok.iter().map(|t| f(t)).collect::<Vec<f64>>();
-    Summary {
-        success_rate: trials.iter().filter(|t| t.success()).count() as f64
-            / trials.len().max(1) as f64,
-        near_rate: trials.iter().filter(|t| t.near()).count() as f64 / trials.len().max(1) as f64,
-        time_limit: ok.iter().filter(|t| !t.done).count(),
-        errors: trials.len() - ok.len(),
-        position_error_m: Spread::of(&col(|t| t.position_error_m)),
-        yaw_error_deg: Spread::of(&col(|t| t.yaw_error_deg)),
-        time_ratio: Spread::of(&col(|t| t.executed_time_s / t.optimal_time_s)),
+impl Summary {
+    /// The statistics of `trials` (the errors and times over the missions the runner ran).
+    pub fn of(trials: &[Trial]) -> Self {
+        let ok: Vec<&Trial> = trials.iter().filter(|t| t.error.is_none()).collect();
+        let col = |f: fn(&Trial) -> f64| ok.iter().map(|t| f(t)).collect::<Vec<f64>>();
+        let n = trials.len().max(1) as f64;
+        let ratios = col(Trial::time_ratio);
+        Summary {
+            success_rate: trials.iter().filter(|t| t.success()).count() as f64 / n,
+            near_rate: trials.iter().filter(|t| t.near()).count() as f64 / n,
+            time_limit: ok.iter().filter(|t| !t.done).count(),
+            errors: trials.len() - ok.len(),
+            position_error_m: Spread::of(&col(|t| t.position_error_m)),
+            yaw_error_deg: Spread::of(&col(|t| t.yaw_error_deg)),
+            time_ratio_mean: ratios.iter().sum::<f64>() / ratios.len().max(1) as f64,
+            time_ratio: Spread::of(&ratios),
+            peak_wheel_m_s: Spread::of(&col(|t| t.peak_wheel_m_s)),
+            peak_accel_m_s2: Spread::of(&col(|t| t.peak_accel_m_s2)),
+            attempts_mean: ok.iter().map(|t| t.attempts as f64).sum::<f64>()
+                / ok.len().max(1) as f64,
+        }
     }
+
+    /// Missions stopped by the time limit or refused by the runner.
+    pub fn failed(&self) -> usize {
+        self.time_limit + self.errors
+    }
+}
+
+/// The draws of a run: one per trial seed of `seed` (stream 0), shared by every variant and by
+/// `execution-profile`.
+pub fn draws(seed: u64, trials: usize) -> Vec<Draw> {
+    trial_seeds(seed, 0, trials)
+        .into_iter()
+        .map(Draw::from_seed)
+        .collect()
+}
+
+/// Runs one variant, the mission `config` makes of each draw, over `draws`: its statistics and
+/// its trials (in draw order), advancing `progress` once per mission.
+pub fn run_batch(
+    draws: &[Draw],
+    config: impl Fn(&Draw) -> MissionConfig,
+    progress: &Progress,
+) -> (Summary, Vec<Trial>) {
+    let trials: Vec<Trial> = draws
+        .iter()
+        .map(|d| {
+            let t = Trial::run(d, config(d));
+            progress.inc();
+            t
+        })
+        .collect();
+    (Summary::of(&trials), trials)
 }
 
 /// The results of a run.
@@ -227,32 +302,55 @@ pub struct Results {
 
 /// Runs `trials` random missions per variant, seeded from `seed`.
 pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results, ExperimentError> {
-    let draws: Vec<Draw> = trial_seeds(seed, 0, trials)
-        .into_iter()
-        .map(Draw::from_seed)
+    let draws = draws(seed, trials);
+    let variants = VARIANTS
+        .iter()
+        .map(|&(key, _)| {
+            let (summary, ts) = run_batch(&draws, |d| config(key, d), progress);
+            (key, summary, ts)
+        })
         .collect();
-    let mut variants = Vec::with_capacity(VARIANTS.len());
-    for (key, _) in VARIANTS {
-        let ts: Vec<Trial> = draws
-            .iter()
-            .map(|d| {
-                let t = run_trial(key, d);
-                progress.inc();
-                t
-            })
-            .collect();
-        variants.push((key, summarize(&ts), ts));
-    }
     Ok(Results { variants, trials })
 }
 
-fn spread_cells(s: &Spread, scale: f64) -> String {
+/// A cell `median / p90 / max` of `s` times `scale`.
+pub(crate) fn spread_cells(s: &Spread, scale: f64) -> String {
     format!(
         "{} / {} / {}",
         fmt_num(s.median * scale),
         fmt_num(s.p90 * scale),
         fmt_num(s.max * scale)
     )
+}
+
+/// One cell per column: `f` of its summary.
+pub(crate) fn cells(columns: &[&Summary], f: impl Fn(&Summary) -> String) -> Vec<String> {
+    columns.iter().map(|s| f(s)).collect()
+}
+
+/// Appends the rows every table of mission batches starts with: success, near, final position
+/// and heading errors, executed / optimal time (one column per summary).
+pub(crate) fn summary_rows(t: &mut Table, columns: &[&Summary]) {
+    t.row(
+        format!("success (< {SUCCESS_POSITION_M} m and < {SUCCESS_YAW_DEG}°)"),
+        cells(columns, |s| format!("{:.0} %", 100.0 * s.success_rate)),
+    );
+    t.row(
+        format!("within {NEAR_POSITION_M} m and {NEAR_YAW_DEG}°"),
+        cells(columns, |s| format!("{:.0} %", 100.0 * s.near_rate)),
+    );
+    t.row(
+        "final position error [mm] median / p90 / max",
+        cells(columns, |s| spread_cells(&s.position_error_m, 1000.0)),
+    );
+    t.row(
+        "final heading error [°] median / p90 / max",
+        cells(columns, |s| spread_cells(&s.yaw_error_deg, 1.0)),
+    );
+    t.row(
+        "executed / optimal time median / p90 / max",
+        cells(columns, |s| spread_cells(&s.time_ratio, 1.0)),
+    );
 }
 
 /// The markdown table.
@@ -266,59 +364,46 @@ pub fn markdown(r: &Results) -> String {
         ),
         &header,
     );
-    let row = |f: &dyn Fn(&Summary) -> String| -> Vec<String> {
-        r.variants.iter().map(|(_, s, _)| f(s)).collect()
-    };
-    t.row(
-        format!("success (< {SUCCESS_POSITION_M} m and < {SUCCESS_YAW_DEG}°)"),
-        row(&|s| format!("{:.0} %", 100.0 * s.success_rate)),
-    );
-    t.row(
-        format!("within {NEAR_POSITION_M} m and {NEAR_YAW_DEG}°"),
-        row(&|s| format!("{:.0} %", 100.0 * s.near_rate)),
-    );
-    t.row(
-        "final position error [mm] median / p90 / max",
-        row(&|s| spread_cells(&s.position_error_m, 1000.0)),
-    );
-    t.row(
-        "final heading error [°] median / p90 / max",
-        row(&|s| spread_cells(&s.yaw_error_deg, 1.0)),
-    );
-    t.row(
-        "executed / optimal time median / p90 / max",
-        row(&|s| spread_cells(&s.time_ratio, 1.0)),
-    );
+    let columns: Vec<&Summary> = r.variants.iter().map(|v| &v.1).collect();
+    summary_rows(&mut t, &columns);
     t.row(
         "stopped by the time limit",
-        row(&|s| s.time_limit.to_string()),
+        cells(&columns, |s| s.time_limit.to_string()),
     );
-    t.row("refused by the runner", row(&|s| s.errors.to_string()));
+    t.row(
+        "refused by the runner",
+        cells(&columns, |s| s.errors.to_string()),
+    );
     t.note("Goals at 0.5–4 m, any bearing and yaw; landmark 1–5 m from the start, ≥ 1 m from the goal (REP-103 start frame). 20 Hz, P3-DX limits, geometric estimator; G = Table 1's Gaussian disturbance with its calibrated gains, K = 5·I closed loop; ND with K = I. Errors against ground truth.");
     t.note("The optimal time is the planner's bang-bang time; the references' cosine profiles alone take π/2 of it on every primitive, plus the settling the executor allows.");
     t.to_markdown()
 }
 
-fn spread_json(s: &Spread) -> serde_json::Value {
+/// A spread as `{"median", "p90", "max"}`.
+pub(crate) fn spread_json(s: &Spread) -> serde_json::Value {
     json!({"median": num(s.median), "p90": num(s.p90), "max": num(s.max)})
+}
+
+/// The statistics [`summary_rows`] shows, as JSON: `success_rate`, `near_rate`,
+/// `position_error_m`, `yaw_error_deg`, `time_ratio` (callers add their own).
+pub(crate) fn summary_json(s: &Summary) -> serde_json::Map<String, serde_json::Value> {
+    let mut m = serde_json::Map::new();
+    m.insert("success_rate".into(), num(s.success_rate));
+    m.insert("near_rate".into(), num(s.near_rate));
+    m.insert("position_error_m".into(), spread_json(&s.position_error_m));
+    m.insert("yaw_error_deg".into(), spread_json(&s.yaw_error_deg));
+    m.insert("time_ratio".into(), spread_json(&s.time_ratio));
+    m
 }
 
 /// The JSON object.
 pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_json::Value {
     let mut m = serde_json::Map::new();
     for (key, s, _) in &r.variants {
-        m.insert(
-            (*key).to_string(),
-            json!({
-                "success_rate": num(s.success_rate),
-                "near_rate": num(s.near_rate),
-                "time_limit": s.time_limit,
-                "errors": s.errors,
-                "position_error_m": spread_json(&s.position_error_m),
-                "yaw_error_deg": spread_json(&s.yaw_error_deg),
-                "time_ratio": spread_json(&s.time_ratio),
-            }),
-        );
+        let mut v = summary_json(s);
+        v.insert("time_limit".into(), json!(s.time_limit));
+        v.insert("errors".into(), json!(s.errors));
+        m.insert((*key).to_string(), serde_json::Value::Object(v));
     }
     json!({
         "experiment": ExperimentName::Missions.as_str(),
@@ -327,34 +412,26 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         "success_criterion": {"position_m": SUCCESS_POSITION_M, "yaw_deg": SUCCESS_YAW_DEG},
         "near_criterion": {"position_m": NEAR_POSITION_M, "yaw_deg": NEAR_YAW_DEG},
         "variants": m,
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
 /// `lodestar experiment missions`.
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::Missions)?;
-    let progress = Progress::new(opts.progress, (trials * VARIANTS.len()) as u64, "missions");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
+    let mut s = Session::new(ExperimentName::Missions, opts)?;
+    let r = s.compute(s.trials() * VARIANTS.len(), compute)?;
     for (key, _, ts) in &r.variants {
         let errs: Vec<f64> = ts.iter().map(|t| t.position_error_m.log10()).collect();
-        emit_svg(
-            opts,
-            &mut files,
-            &format!("missions_{key}_position_error.svg"),
-            || {
-                plot::histogram(
-                    &format!("Missions ({key}): final position error"),
-                    "log10(final position error [m])",
-                    &errs,
-                    20,
-                )
-            },
-        )?;
+        s.svg(&format!("missions_{key}_position_error.svg"), || {
+            plot::histogram(
+                &format!("Missions ({key}): final position error"),
+                "log10(final position error [m])",
+                &errs,
+                20,
+            )
+        })?;
     }
-    emit_svg(opts, &mut files, "missions_time.svg", || {
+    s.svg("missions_time.svg", || {
         let groups: Vec<PointGroup> = r
             .variants
             .iter()
@@ -373,7 +450,7 @@ pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
             &groups,
         )
     })?;
-    emit_svg(opts, &mut files, "missions_goals.svg", || {
+    s.svg("missions_goals.svg", || {
         let (key, _, ts) = &r.variants[1];
         let pick = |ok: bool| -> Vec<(f64, f64)> {
             ts.iter()
@@ -404,12 +481,7 @@ pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
             ],
         )
     })?;
-    Ok(Outcome {
-        name: ExperimentName::Missions,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
@@ -430,7 +502,7 @@ mod tests {
 
     #[test]
     fn closed_loop_without_disturbance_succeeds_and_beats_open_loop() {
-        let p = Progress::new(crate::ProgressMode::Hidden, 0, "");
+        let p = Progress::hidden();
         let r = compute(6, 2, &p).unwrap();
         let nd = &r.variants[0];
         assert_eq!(nd.0, "closed_ND");
@@ -451,7 +523,7 @@ mod tests {
     #[test]
     #[ignore]
     fn print_missions() {
-        let p = Progress::new(crate::ProgressMode::Hidden, 0, "");
+        let p = Progress::hidden();
         let r = compute(100, 1, &p).unwrap();
         println!("{}", markdown(&r));
         for (k, _, ts) in &r.variants {

@@ -3,6 +3,7 @@
 //! Every function renders into a `String`; [`write_svg`] puts it into the output directory. The
 //! output depends only on the data, so the same seed gives byte-identical files.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -33,6 +34,26 @@ pub struct Series {
     /// Draw as a staircase (value held until the next point), as the paper's Figure 6 does for
     /// estimates held between readings.
     pub step: bool,
+}
+
+impl Series {
+    /// An error held between readings (a staircase) from `0` at `t = 0`, then `values` at the
+    /// times `t_s`.
+    pub fn held(
+        label: String,
+        color: Option<usize>,
+        t_s: &[f64],
+        values: impl Iterator<Item = f64>,
+    ) -> Self {
+        let mut points = vec![(0.0, 0.0)];
+        points.extend(t_s.iter().copied().zip(values));
+        Self {
+            label,
+            color,
+            points,
+            step: true,
+        }
+    }
 }
 
 /// A line chart: several series over common axes, optional horizontal guide lines.
@@ -118,6 +139,60 @@ fn staircase(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     out
 }
 
+/// The frame every plot shares: caption, axes, their labels and the mesh.
+struct Frame<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    /// The x range.
+    x: (f64, f64),
+    /// The y range.
+    y: (f64, f64),
+    /// Width of the y label area, pixels.
+    y_label_area: u32,
+    /// Where the legend goes; `None` = no legend.
+    legend: Option<SeriesLabelPosition>,
+}
+
+/// The drawing area of a plot.
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Renders `frame` with what `draw` puts in it, then the legend, to SVG text.
+fn render(
+    frame: Frame<'_>,
+    draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), ExperimentError>,
+) -> Result<String, ExperimentError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut c = ChartBuilder::on(&root)
+            .caption(frame.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(frame.y_label_area)
+            .build_cartesian_2d(frame.x.0..frame.x.1, frame.y.0..frame.y.1)
+            .map_err(plot_err)?;
+        c.configure_mesh()
+            .x_desc(frame.x_label)
+            .y_desc(frame.y_label)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(plot_err)?;
+        draw(&mut c)?;
+        if let Some(position) = frame.legend {
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(position)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(svg)
+}
+
 /// Renders a line chart to SVG text.
 pub fn line_chart(chart: &LineChart) -> Result<String, ExperimentError> {
     let drawn: Vec<Vec<(f64, f64)>> = chart
@@ -139,23 +214,16 @@ pub fn line_chart(chart: &LineChart) -> Result<String, ExperimentError> {
             .map(|p| p.1)
             .chain(chart.guides.iter().map(|g| g.0)),
     );
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut c = ChartBuilder::on(&root)
-            .caption(&chart.title, ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(plot_err)?;
-        c.configure_mesh()
-            .x_desc(chart.x_label.as_str())
-            .y_desc(chart.y_label.as_str())
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_err)?;
+    let frame = Frame {
+        title: &chart.title,
+        x_label: &chart.x_label,
+        y_label: &chart.y_label,
+        x: xr,
+        y: yr,
+        y_label_area: 70,
+        legend: Some(legend_corner(drawn.iter().flatten(), xr, yr)),
+    };
+    render(frame, |c| {
         for (i, (s, pts)) in chart.series.iter().zip(&drawn).enumerate() {
             let color = COLORS[s.color.unwrap_or(i) % COLORS.len()];
             let drawn = c
@@ -183,15 +251,8 @@ pub fn line_chart(chart: &LineChart) -> Result<String, ExperimentError> {
             )))
             .map_err(plot_err)?;
         }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(legend_corner(drawn.iter().flatten(), xr, yr))
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Renders a histogram of `values` with `bins` equal bins to SVG text.
@@ -211,23 +272,16 @@ pub fn histogram(
         counts[k] += 1;
     }
     let top = f64::from(counts.iter().copied().max().unwrap_or(0).max(1)) * 1.1;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut c = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(lo..hi, 0.0..top)
-            .map_err(plot_err)?;
-        c.configure_mesh()
-            .x_desc(x_label)
-            .y_desc("count")
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_err)?;
+    let frame = Frame {
+        title,
+        x_label,
+        y_label: "count",
+        x: (lo, hi),
+        y: (0.0, top),
+        y_label_area: 60,
+        legend: None,
+    };
+    render(frame, |c| {
         c.draw_series(counts.iter().enumerate().map(|(k, &n)| {
             let x0 = lo + k as f64 * width;
             Rectangle::new(
@@ -236,9 +290,8 @@ pub fn histogram(
             )
         }))
         .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Renders a scatter plot of point groups to SVG text.
@@ -250,23 +303,20 @@ pub fn scatter(
 ) -> Result<String, ExperimentError> {
     let xr = padded_range(groups.iter().flat_map(|g| g.points.iter().map(|p| p.0)));
     let yr = padded_range(groups.iter().flat_map(|g| g.points.iter().map(|p| p.1)));
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut c = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(plot_err)?;
-        c.configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_err)?;
+    let frame = Frame {
+        title,
+        x_label,
+        y_label,
+        x: xr,
+        y: yr,
+        y_label_area: 70,
+        legend: Some(legend_corner(
+            groups.iter().flat_map(|g| g.points.iter()),
+            xr,
+            yr,
+        )),
+    };
+    render(frame, |c| {
         for (i, g) in groups.iter().enumerate() {
             let color = COLORS[i % COLORS.len()];
             c.draw_series(
@@ -279,19 +329,8 @@ pub fn scatter(
             .label(g.label.as_str())
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
         }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(legend_corner(
-                groups.iter().flat_map(|g| g.points.iter()),
-                xr,
-                yr,
-            ))
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Writes `svg` to `dir/name` (creating `dir`), returning the path written.

@@ -41,6 +41,13 @@ impl Progress {
         Self { bar }
     }
 
+    /// A bar that never draws (tests, callers without a terminal).
+    pub fn hidden() -> Self {
+        Self {
+            bar: ProgressBar::hidden(),
+        }
+    }
+
     /// Advances by one step.
     pub fn inc(&self) {
         self.bar.inc(1);

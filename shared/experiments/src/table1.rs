@@ -44,7 +44,8 @@ use crate::paper::{self, Table1Column};
 use crate::plot::{self, LineChart, Series};
 use crate::table::{Table, cell};
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, bisect, files_json,
+    num, trial_seeds,
 };
 use lodestar_algo::control::line::line_velocities;
 use lodestar_algo::control::{
@@ -406,24 +407,11 @@ pub fn calibrate(kind: DisturbanceKind) -> Result<DisturbanceInput, ExperimentEr
         DisturbanceKind::P => (|c| c.mse_eyr, target.mse_eyr),
         _ => (|c| c.te_xryr, target.te_xryr),
     };
-    let (mut lo, mut hi) = (0.0f64, 4.0f64);
-    let f_lo = stat(&eval(lo, on_omega)?) - goal;
-    let f_hi = stat(&eval(hi, on_omega)?) - goal;
-    let on_v = if f_lo >= 0.0 {
-        lo
-    } else if f_hi <= 0.0 {
-        hi
-    } else {
-        for _ in 0..50 {
-            let mid = 0.5 * (lo + hi);
-            if stat(&eval(mid, on_omega)?) - goal < 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        0.5 * (lo + hi)
-    };
+    let on_v = bisect(
+        |on_v| eval(on_v, on_omega).map(|c| stat(&c) - goal),
+        0.0,
+        4.0,
+    )?;
     Ok(DisturbanceInput {
         on_v,
         on_omega,
@@ -569,7 +557,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
             "landmark_world_m": [LANDMARK.x_m, LANDMARK.y_m],
             "disturbance_input": gains,
         },
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
@@ -620,34 +608,19 @@ fn path_chart(r: &Results, kind: DisturbanceKind) -> LineChart {
 
 /// `lodestar experiment table1`.
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::Table1)?;
-    let progress = Progress::new(opts.progress, COLUMNS.len() as u64, "table1");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
+    let mut s = Session::new(ExperimentName::Table1, opts)?;
+    let r = s.compute(COLUMNS.len(), compute)?;
     for kind in DisturbanceKind::ALL {
-        emit_svg(
-            opts,
-            &mut files,
-            &format!("table1_path_{}.svg", kind.as_str()),
-            || plot::line_chart(&path_chart(&r, kind)),
-        )?;
+        s.svg(&format!("table1_path_{}.svg", kind.as_str()), || {
+            plot::line_chart(&path_chart(&r, kind))
+        })?;
     }
-    Ok(Outcome {
-        name: ExperimentName::Table1,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn hidden() -> Progress {
-        Progress::new(crate::ProgressMode::Hidden, 0, "")
-    }
 
     #[test]
     fn no_disturbance_tracks_at_the_millimetre_level() {
@@ -686,7 +659,7 @@ mod tests {
     /// ≈ 0.1² + 0.1² rad², the paper's "MSE e_θ" of its +NM columns.
     #[test]
     fn nm_heading_error_as_seen_is_the_papers_nm_row() {
-        let r = compute(10, 21, &hidden()).unwrap();
+        let r = compute(10, 21, &Progress::hidden()).unwrap();
         for key in ["closed_G_NM", "closed_P_NM", "closed_C_NM"] {
             let (_, col, tr) = r.columns.iter().find(|c| c.0 == key).unwrap();
             assert!(
@@ -709,7 +682,7 @@ mod tests {
 
     #[test]
     fn closed_loop_beats_open_loop_in_the_realistic_space() {
-        let r = compute(4, 11, &hidden()).unwrap();
+        let r = compute(4, 11, &Progress::hidden()).unwrap();
         for k in DisturbanceKind::ALL {
             let open = r.column(&format!("open_{}", k.as_str())).unwrap();
             let closed = r.column(&format!("closed_{}", k.as_str())).unwrap();
@@ -726,11 +699,11 @@ mod tests {
 
     #[test]
     fn same_seed_same_numbers() {
-        let a = compute(2, 5, &hidden()).unwrap();
-        let b = compute(2, 5, &hidden()).unwrap();
+        let a = compute(2, 5, &Progress::hidden()).unwrap();
+        let b = compute(2, 5, &Progress::hidden()).unwrap();
         // Bit for bit (Debug prints every f64 exactly; NaN == NaN here, unlike `==`).
         assert!(format!("{a:?}") == format!("{b:?}"), "not reproducible");
-        let c = compute(2, 6, &hidden()).unwrap();
+        let c = compute(2, 6, &Progress::hidden()).unwrap();
         assert_ne!(a.column("closed_G"), c.column("closed_G"));
         // Deterministic columns do not depend on the seed.
         assert_eq!(a.column("open_P"), c.column("open_P"));
@@ -756,7 +729,7 @@ mod tests {
     #[test]
     fn calibrated_open_loop_lands_on_the_papers_open_loop() {
         // The two calibrated statistics of each open-loop column, on independent draws.
-        let r = compute(30, 99, &hidden()).unwrap();
+        let r = compute(30, 99, &Progress::hidden()).unwrap();
         for k in DisturbanceKind::ALL {
             let key = format!("open_{}", k.as_str());
             let (ours, paper) = (r.column(&key).unwrap(), paper::table1_column(&key).unwrap());
@@ -783,13 +756,13 @@ mod tests {
                 g.on_omega
             );
         }
-        let r = compute(30, 1, &hidden()).unwrap();
+        let r = compute(30, 1, &Progress::hidden()).unwrap();
         println!("{}", markdown(&r));
     }
 
     #[test]
     fn json_has_every_column_and_key() {
-        let r = compute(1, 1, &hidden()).unwrap();
+        let r = compute(1, 1, &Progress::hidden()).unwrap();
         let j = to_json(&r, 1, &[]);
         for (key, _, _) in paper::TABLE1.iter() {
             let col = &j["columns"][*key];

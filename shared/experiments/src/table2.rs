@@ -33,7 +33,8 @@ use crate::plot::{self, LineChart, PointGroup, Series};
 use crate::table::{Table, cell};
 use crate::table1::LANDMARK;
 use crate::{
-    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, emit_svg, num, trial_seeds,
+    ExperimentError, ExperimentName, Outcome, Progress, RunOptions, Session, bisect, files_json,
+    num, trial_seeds,
 };
 use lodestar_algo::estimator::{Estimator, HeadingSource};
 use lodestar_algo::geometry::frames::point_to_rep103;
@@ -207,22 +208,7 @@ pub fn calibrate() -> Result<Noise, ExperimentError> {
     let half_width = paper::TABLE2_ODOMETRY_LINE_DEG / unit;
     let goal = paper::TABLE2_DISTANCE_LINE_M;
     let dist = |on_v: f64| eval(Noise { half_width, on_v }).map(|s| s.mean_distance_m - goal);
-    let (mut lo, mut hi) = (0.0f64, 4.0f64);
-    let on_v = if dist(lo)? >= 0.0 {
-        lo
-    } else if dist(hi)? <= 0.0 {
-        hi
-    } else {
-        for _ in 0..50 {
-            let mid = 0.5 * (lo + hi);
-            if dist(mid)? < 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        0.5 * (lo + hi)
-    };
+    let on_v = bisect(dist, 0.0, 4.0)?;
     Ok(Noise { half_width, on_v })
 }
 
@@ -262,48 +248,44 @@ pub fn markdown(r: &Results) -> String {
         "Table 2 (Section 8.3): final heading, straight line vs half circle — ours (paper)",
         &["", "straight line", "arc of circle"],
     );
-    t.row(
+    // One row: the statistic `ours` of the line and of the arc, beside the paper's `(line, arc)`.
+    let mut row = |label: &str, ours: fn(&Summary) -> f64, paper: (f64, f64)| {
+        t.row(
+            label,
+            vec![
+                cell(ours(&r.line), Some(paper.0)),
+                cell(ours(&r.arc), Some(paper.1)),
+            ],
+        );
+    };
+    row(
         "MAE odometry [°]",
-        vec![
-            cell(
-                r.line.mae_odometry_deg,
-                Some(paper::TABLE2_ODOMETRY_LINE_DEG),
-            ),
-            cell(r.arc.mae_odometry_deg, Some(paper::TABLE2_ODOMETRY_ARC_DEG)),
-        ],
+        |s| s.mae_odometry_deg,
+        (
+            paper::TABLE2_ODOMETRY_LINE_DEG,
+            paper::TABLE2_ODOMETRY_ARC_DEG,
+        ),
     );
-    t.row(
+    row(
         "MAE geometric estimator [°]",
-        vec![
-            cell(
-                r.line.mae_geometric_deg,
-                Some(paper::TABLE2_GEOMETRIC_LINE_DEG),
-            ),
-            cell(
-                r.arc.mae_geometric_deg,
-                Some(paper::TABLE2_GEOMETRIC_ARC_DEG),
-            ),
-        ],
+        |s| s.mae_geometric_deg,
+        (
+            paper::TABLE2_GEOMETRIC_LINE_DEG,
+            paper::TABLE2_GEOMETRIC_ARC_DEG,
+        ),
     );
-    t.row(
+    row(
         "MAE geometric, Euler plant (hypothesis) [°]",
-        vec![
-            cell(
-                r.line.mae_geometric_euler_deg,
-                Some(paper::TABLE2_GEOMETRIC_LINE_DEG),
-            ),
-            cell(
-                r.arc.mae_geometric_euler_deg,
-                Some(paper::TABLE2_GEOMETRIC_ARC_DEG),
-            ),
-        ],
+        |s| s.mae_geometric_euler_deg,
+        (
+            paper::TABLE2_GEOMETRIC_LINE_DEG,
+            paper::TABLE2_GEOMETRIC_ARC_DEG,
+        ),
     );
-    t.row(
+    row(
         "mean final distance to (0, 2) [m]",
-        vec![
-            cell(r.line.mean_distance_m, Some(paper::TABLE2_DISTANCE_LINE_M)),
-            cell(r.arc.mean_distance_m, Some(paper::TABLE2_DISTANCE_ARC_M)),
-        ],
+        |s| s.mean_distance_m,
+        (paper::TABLE2_DISTANCE_LINE_M, paper::TABLE2_DISTANCE_ARC_M),
     );
     t.note("Cells: ours (paper). Positions in the paper's frame of Section 8.3, (0, 0) → (0, 2); headings are differences, frame-free.");
     t.note(format!(
@@ -340,7 +322,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         },
         "model": {"dt_s": DT_S, "v_m_s": V_M_S, "noise": {"half_width": num(CALIBRATED.half_width), "on_v": num(CALIBRATED.on_v)},
                   "landmark_world_m": [LANDMARK.x_m, LANDMARK.y_m]},
-        "files": files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "files": files_json(files),
     })
 }
 
@@ -416,32 +398,16 @@ fn finals_chart(r: &Results) -> Result<String, ExperimentError> {
 
 /// `lodestar experiment table2`.
 pub fn run(opts: &RunOptions) -> Result<Outcome, ExperimentError> {
-    let trials = opts.trials_for(ExperimentName::Table2)?;
-    let progress = Progress::new(opts.progress, 2, "table2");
-    let r = compute(trials, opts.seed, &progress)?;
-    progress.finish();
-    let mut files = Vec::new();
-    emit_svg(opts, &mut files, "table2_paths.svg", || {
-        plot::line_chart(&paths_chart(&r))
-    })?;
-    emit_svg(opts, &mut files, "table2_final_positions.svg", || {
-        finals_chart(&r)
-    })?;
-    Ok(Outcome {
-        name: ExperimentName::Table2,
-        markdown: markdown(&r),
-        json: to_json(&r, opts.seed, &files),
-        files,
-    })
+    let mut s = Session::new(ExperimentName::Table2, opts)?;
+    let r = s.compute(2, compute)?;
+    s.svg("table2_paths.svg", || plot::line_chart(&paths_chart(&r)))?;
+    s.svg("table2_final_positions.svg", || finals_chart(&r))?;
+    Ok(s.outcome(&r, markdown, to_json))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn hidden() -> Progress {
-        Progress::new(crate::ProgressMode::Hidden, 0, "")
-    }
 
     #[test]
     fn trajectories_end_at_the_goal_without_noise() {
@@ -465,7 +431,7 @@ mod tests {
 
     #[test]
     fn geometric_beats_odometry_on_the_line_and_the_arc_costs_more() {
-        let r = compute(8, 3, &hidden()).unwrap();
+        let r = compute(8, 3, &Progress::hidden()).unwrap();
         assert!(
             r.line.mae_geometric_deg < 0.1 * r.line.mae_odometry_deg,
             "{:?}",
@@ -497,6 +463,9 @@ mod tests {
     fn print_calibration() {
         let n = calibrate().unwrap();
         println!("half_width = {:.6}, on_v = {:.6}", n.half_width, n.on_v);
-        println!("{}", markdown(&compute(30, 1, &hidden()).unwrap()));
+        println!(
+            "{}",
+            markdown(&compute(30, 1, &Progress::hidden()).unwrap())
+        );
     }
 }
