@@ -14,7 +14,7 @@ use std::process::ExitCode;
 #[derive(Debug, clap::Args)]
 pub struct ExperimentArgs {
     /// The experiment: `estimator-rate` (Section 8.1, Figure 6), `table1` (Section 8.2),
-    /// `table2` (Section 8.3), `missions` (random goals through the mission runner), or `list`.
+    /// `table2` (Section 8.3), `missions` (random goals), `estimator-noise` (issue 8 §2), or `list`.
     pub name: String,
     /// Number of trials (random repetitions); default: the experiment's own (30, or 100 for
     /// `missions`).
