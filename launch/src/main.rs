@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod cmd;
+mod launcher;
 
 use clap::Parser;
 use std::process::ExitCode;

@@ -8,6 +8,7 @@ pub mod args;
 pub mod detect;
 pub mod estimate;
 pub mod experiment;
+pub mod launch;
 pub mod plan;
 
 use clap::{Parser, Subcommand};
@@ -33,6 +34,8 @@ pub enum Command {
     Detect(detect::DetectArgs),
     /// Run one of the paper's experiments (Section 8) or lodestar's own.
     Experiment(experiment::ExperimentArgs),
+    /// Run a process graph (e.g. `launch/sim.toml`): one whole mission in simulation.
+    Launch(launch::LaunchArgs),
 }
 
 /// Runs a parsed command line.
@@ -42,6 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Estimate(a) => estimate::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Experiment(a) => experiment::run(a),
+        Command::Launch(a) => launch::run(a),
     }
 }
 

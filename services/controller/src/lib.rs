@@ -1,0 +1,441 @@
+//! # lodestar-controller
+//!
+//! The primitive executor (paper Section 7, `lodestar_algo::control`): for every heading estimate
+//! (`lodestar/orientation/estimate`) and the landmark observation it derives from
+//! (`lodestar/landmarks/detections`, same source stamp), one velocity command
+//! (`lodestar/control/wheel_cmd`), derived from the estimate (so its hops trace the whole path).
+//! The references are rebuilt from the plan (`lodestar/plan/trajectory`: its primitives and the
+//! first reading), bit-identical to the supervisor's and the in-process runner's.
+//!
+//! - Before the plan: a detected observation waits for it (the supervisor plans from that very
+//!   reading); otherwise zero (`Stopped`).
+//! - **Watchdog**: no estimate for `watchdog_periods` control periods (WaitSet deadline) → zero
+//!   (`Stale`), every period while it lasts.
+//! - Mission aborted (`lodestar/mission/status`) → zero (`Aborted`) from then on.
+
+use lodestar_algo::control::{
+    ExecutorConfig, ExecutorState, Gains, Observation, Primitive, References, Status,
+    step as exec_step,
+};
+use lodestar_algo::geometry::Pose;
+use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates};
+use lodestar_msgs::convert::reduced_from_body;
+use lodestar_msgs::{
+    CommandMode, HeadingEstimate, LandmarkObservation, LandmarkStatus, MissionState, MissionStatus,
+    NO_PRIMITIVE, NodeRole, Plan, PrimitiveKind, VelocityCommand, topics,
+};
+use lodestar_node::config::{ConfigError, ServiceConfig, non_negative, positive};
+use lodestar_node::{
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+};
+use serde::Deserialize;
+use std::time::Duration;
+
+/// The `params` table.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// `K = diag(k1, k2, k3)` (default `[1, 1, 1]`, the paper's without disturbance).
+    #[serde(default)]
+    pub gains: Option<[f64; 3]>,
+    /// The references peak at this fraction of the wheel-speed bound.
+    #[serde(default)]
+    pub reference_speed_fraction: Option<f64>,
+    /// Time a primitive may take after its τ to converge, seconds.
+    #[serde(default)]
+    pub settle_s: Option<f64>,
+    /// `hold` (default: mean reference rate over the control period) or `continuous`.
+    #[serde(default)]
+    pub feedforward: Option<String>,
+    /// No estimate for this many control periods → zero.
+    #[serde(default = "default_watchdog")]
+    pub watchdog_periods: f64,
+}
+
+fn default_watchdog() -> f64 {
+    3.0
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Config {
+    /// The executor's configuration (as the in-process runner's for the same mission).
+    pub exec: ExecutorConfig,
+    /// Staleness limit, seconds.
+    pub watchdog_s: f64,
+}
+
+impl ServiceConfig for Config {
+    type Raw = RawConfig;
+
+    fn validate(raw: RawConfig, env: &NodeEnv) -> Result<Self, ConfigError> {
+        let mut mc = MissionConfig {
+            rates: Rates {
+                sim_rate_hz: env.mission.sim_rate_hz,
+                estimator_divisor: env.mission.control_divisor,
+                control_divisor: env.mission.control_divisor,
+            },
+            ..MissionConfig::default()
+        };
+        if let Some([k1, k2, k3]) = raw.gains {
+            mc.gains = Gains { k1, k2, k3 };
+            mc.gains
+                .validate()
+                .map_err(|e| ConfigError::invalid("gains", e.to_string()))?;
+        }
+        if let Some(f) = raw.reference_speed_fraction {
+            if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+                return Err(ConfigError::invalid(
+                    "reference_speed_fraction",
+                    "must be in (0, 1]",
+                ));
+            }
+            mc.limits.reference_speed_fraction = f;
+        }
+        if let Some(s) = raw.settle_s {
+            mc.settle_s = non_negative("settle_s", s)?;
+        }
+        mc.feedforward = match raw.feedforward.as_deref() {
+            None | Some("hold") => FeedforwardKind::Hold,
+            Some("continuous") => FeedforwardKind::Continuous,
+            Some(other) => {
+                return Err(ConfigError::invalid(
+                    "feedforward",
+                    format!("{other:?}: expected \"hold\" or \"continuous\""),
+                ));
+            }
+        };
+        Ok(Config {
+            exec: mc.executor_config(),
+            watchdog_s: positive("watchdog_periods", raw.watchdog_periods)?
+                * env.mission.control_period_s(),
+        })
+    }
+}
+
+/// The references of a plan sample: its primitives from the start pose and its first reading.
+pub fn references(plan: &Plan, cfg: &ExecutorConfig) -> Result<References, String> {
+    let mut prims = Vec::with_capacity(plan.primitives().len());
+    for p in plan.primitives() {
+        prims.push(match p.kind() {
+            Ok(PrimitiveKind::Rotate) => Primitive::rotation(p.angle_rad),
+            Ok(PrimitiveKind::Translate) => Primitive::line(p.distance_m),
+            Err(e) => return Err(e.to_string()),
+        });
+    }
+    let r0 = reduced_from_body(plan.landmark_x_m, plan.landmark_y_m);
+    References::build(&prims, r0, Pose::START, &cfg.limits).map_err(|e| e.to_string())
+}
+
+/// The controller's state.
+#[derive(Debug, Clone, Default)]
+pub struct State {
+    exec: Option<ExecutorState>,
+    plan_id: u32,
+    plan_start_ns: u64,
+    aborted: bool,
+}
+
+/// The command for one (observation, estimate) pair; `None` = wait for the plan.
+pub fn step(
+    state: &mut State,
+    cfg: &Config,
+    obs: &LandmarkObservation,
+    heading: &HeadingEstimate,
+    t_s: f64,
+) -> Option<VelocityCommand> {
+    let mut c = VelocityCommand::zero(heading.header, CommandMode::Stopped);
+    c.plan_id = state.plan_id;
+    let detected = obs.status == u8::from(LandmarkStatus::Detected);
+    if state.aborted {
+        c.mode = CommandMode::Aborted.into();
+        return Some(c);
+    }
+    let Some(ex) = state.exec.as_mut() else {
+        return if detected { None } else { Some(c) };
+    };
+    let o = Observation {
+        reading: obs.reduced(),
+        theta_hat_rad: heading.theta_rad(),
+        t_s,
+        valid: detected,
+    };
+    let cmd = exec_step(ex, &o, &cfg.exec);
+    c.v_m_s = cmd.v_m_s;
+    c.omega_rad_s = cmd.omega_rad_s;
+    c.v_left_m_s = cmd.wheel_left_m_s;
+    c.v_right_m_s = cmd.wheel_right_m_s;
+    c.v_sat_m_s = cmd.v_m_s;
+    c.omega_sat_rad_s = cmd.omega_rad_s;
+    c.primitive_index = u8::try_from(cmd.primitive_index).unwrap_or(NO_PRIMITIVE);
+    c.mode = match cmd.status {
+        Status::Done => CommandMode::Stopped,
+        _ => CommandMode::Tracking,
+    }
+    .into();
+    c.saturated = cmd.saturated.into();
+    c.primitive_time_s = ex.elapsed_s();
+    let e = ex.errors();
+    c.err_x_m = e.x_m;
+    c.err_y_m = e.y_m;
+    c.err_yaw_rad = e.theta_rad;
+    c.err_bearing_rad = e.phi_rad;
+    Some(c)
+}
+
+/// Runs the controller until a signal or the shutdown event.
+pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
+    let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
+    let headings: Inbox<HeadingEstimate> = ctx.subscribe(&topics::HEADING)?;
+    let plans: Inbox<Plan> = ctx.subscribe(&topics::PLAN)?;
+    let status: Inbox<MissionStatus> = ctx.subscribe(&topics::MISSION_STATUS)?;
+    let mut out: Outbox<VelocityCommand> = ctx.publish(&topics::COMMAND, NodeRole::Control)?;
+    let ws = ctx.waitset()?;
+    let attach_err = |e| NodeError::setup("waitset attachment", e);
+    let g_h = ws
+        .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
+        .map_err(attach_err)?;
+    let _g_l = ws
+        .attach_notification(landmarks.listener())
+        .map_err(attach_err)?;
+    let _g_p = ws
+        .attach_notification(plans.listener())
+        .map_err(attach_err)?;
+    let _g_s = ws
+        .attach_notification(status.listener())
+        .map_err(attach_err)?;
+    ctx.ready()?;
+    let env = &ctx.env;
+    let clock = &ctx.clock;
+    let mut state = State::default();
+    let mut recent: [Option<LandmarkObservation>; 8] = [None; 8];
+    let mut pending: Option<HeadingEstimate> = None;
+    let mut stale_reported = false;
+
+    waitloop::run(&ctx.node, &ws, &shutdown, |id| {
+        // Every wake-up drains every input: status and plan first, then observations, then the
+        // estimates that trigger commands.
+        status.drain_events()?;
+        while let Some(s) = status.receive()? {
+            if s.state() == Ok(MissionState::Aborted) && !state.aborted {
+                tracing::warn!("mission aborted: zero velocity from now on");
+                state.aborted = true;
+            }
+        }
+        plans.drain_events()?;
+        while let Some(p) = plans.receive()? {
+            if p.plan_id != state.plan_id {
+                match references(&p, &cfg.exec) {
+                    Ok(refs) => {
+                        state.exec = Some(ExecutorState::new(refs));
+                        state.plan_id = p.plan_id;
+                        state.plan_start_ns = p.start_stamp_ns;
+                        tracing::info!(
+                            plan_id = p.plan_id,
+                            primitives = refs.len(),
+                            "plan received"
+                        );
+                    }
+                    Err(e) => tracing::error!("unusable plan: {e}"),
+                }
+            }
+        }
+        landmarks.drain_events()?;
+        while let Some(o) = landmarks.receive()? {
+            let slot = (o.header.seq % recent.len() as u64) as usize;
+            recent[slot] = Some(*o);
+        }
+        // The estimate waiting for the plan first, then the new ones (no allocation).
+        headings.drain_events()?;
+        let mut first = pending.take();
+        loop {
+            let h = match first.take() {
+                Some(h) => h,
+                None => match headings.receive()? {
+                    Some(s) => *s,
+                    None => break,
+                },
+            };
+            let stamp = h.header.source_stamp_ns;
+            let obs = recent
+                .iter()
+                .flatten()
+                .find(|o| o.header.source_stamp_ns == stamp)
+                .copied();
+            let Some(obs) = obs else {
+                tracing::warn!(stamp, "estimate without its observation: zero");
+                clock.observe(stamp);
+                let c = VelocityCommand::zero(h.header, CommandMode::Stopped);
+                out.send(Stamp::Derived(&h.header), clock.now_ns(), |s| {
+                    let hd = s.header;
+                    *s = c;
+                    s.header = hd;
+                })?;
+                continue;
+            };
+            let t = env.time_s(stamp, state.plan_start_ns);
+            match step(&mut state, &cfg, &obs, &h, t) {
+                None => {
+                    pending = Some(h);
+                    break;
+                }
+                Some(c) => {
+                    clock.observe(stamp);
+                    out.send(Stamp::Derived(&h.header), clock.now_ns(), |s| {
+                        let hd = s.header;
+                        *s = c;
+                        s.header = hd;
+                    })?;
+                    stale_reported = false;
+                }
+            }
+        }
+        if id.has_missed_deadline(&g_h) {
+            if !stale_reported && state.exec.is_some() {
+                tracing::warn!(
+                    "no heading estimate for {:.0} ms: zero velocity",
+                    cfg.watchdog_s * 1e3
+                );
+                stale_reported = true;
+            }
+            let now = clock.now_ns();
+            out.send(Stamp::Source(now), now, |s| {
+                s.mode = CommandMode::Stale.into();
+                s.plan_id = state.plan_id;
+                s.primitive_index = NO_PRIMITIVE;
+            })?;
+        }
+        Ok(Flow::Continue)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lodestar_msgs::Sample;
+
+    #[test]
+    fn waits_for_the_plan_then_tracks() {
+        let env = NodeEnv::standalone("controller");
+        let cfg = Config::from_env(&env).unwrap();
+        let mut s = State::default();
+        let mut obs = LandmarkObservation::ZEROED;
+        obs.status = LandmarkStatus::Detected.into();
+        obs.x_m = 2.0;
+        obs.y_m = 1.0;
+        let mut h = HeadingEstimate::ZEROED;
+        h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
+        assert!(
+            step(&mut s, &cfg, &obs, &h, 0.0).is_none(),
+            "waits for the plan"
+        );
+        let mut plan = Plan::ZEROED;
+        plan.plan_id = 1;
+        plan.landmark_x_m = 2.0;
+        plan.landmark_y_m = 1.0;
+        let mut p = lodestar_msgs::PrimitiveRef::ZEROED;
+        p.kind = PrimitiveKind::Translate.into();
+        p.distance_m = 1.0;
+        plan.push_primitive(p).unwrap();
+        s.exec = Some(ExecutorState::new(references(&plan, &cfg.exec).unwrap()));
+        s.plan_id = 1;
+        let c = step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
+        assert_eq!(c.mode, u8::from(CommandMode::Tracking));
+        assert_eq!(c.primitive_index, 0);
+        let c = step(&mut s, &cfg, &obs, &h, 0.5).unwrap();
+        assert!(c.v_m_s > 0.0, "drives forward: {}", c.v_m_s);
+        s.aborted = true;
+        let c = step(&mut s, &cfg, &obs, &h, 0.6).unwrap();
+        assert_eq!((c.v_m_s, c.mode), (0.0, u8::from(CommandMode::Aborted)));
+    }
+}
+
+#[cfg(test)]
+mod process_tests {
+    use super::*;
+    use lodestar_msgs::PrimitiveRef;
+    use lodestar_node::port::Bell;
+
+    /// The controller in a thread, fed by this test in a fresh domain: one command per
+    /// estimate while they come, then the watchdog's zero 3 control periods after the last one.
+    #[test]
+    fn watchdog_commands_zero_three_periods_after_the_last_estimate() {
+        let env = NodeEnv::standalone("controller");
+        let domain = env.domain.clone();
+        let cfg = Config::from_env(&env).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let d2 = domain.clone();
+        let worker = std::thread::spawn(move || {
+            let ctx = Ctx::new(env).unwrap();
+            tx.send(()).unwrap();
+            run(ctx, cfg, Shutdown::on_event("test/stop/controller")).unwrap()
+        });
+        rx.recv().unwrap();
+        let mut tenv = NodeEnv::standalone("feeder");
+        tenv.domain = d2;
+        let ctx = Ctx::new(tenv).unwrap();
+        let mut plans: Outbox<Plan> = ctx.publish(&topics::PLAN, NodeRole::Plan).unwrap();
+        let mut obs_out: Outbox<LandmarkObservation> =
+            ctx.publish(&topics::LANDMARK, NodeRole::Landmarks).unwrap();
+        let mut head_out: Outbox<HeadingEstimate> = ctx
+            .publish(&topics::HEADING, NodeRole::Orientation)
+            .unwrap();
+        let cmds: Inbox<VelocityCommand> = ctx.subscribe(&topics::COMMAND).unwrap();
+        let stop = Bell::open(&ctx.node, "test/stop/controller").unwrap();
+        std::thread::sleep(Duration::from_millis(200)); // let the controller's ports connect
+        let t0 = lodestar_msgs::monotonic_now_ns();
+        plans
+            .send(Stamp::Source(t0), t0, |p| {
+                p.plan_id = 1;
+                p.landmark_x_m = 2.0;
+                p.landmark_y_m = 1.0;
+                p.start_stamp_ns = t0;
+                let mut q = PrimitiveRef::ZEROED;
+                q.kind = PrimitiveKind::Translate.into();
+                q.distance_m = 1.0;
+                p.push_primitive(q).unwrap();
+            })
+            .unwrap();
+        let mut last_ns = 0;
+        let mut got = Vec::new();
+        for _ in 0..5 {
+            let now = lodestar_msgs::monotonic_now_ns();
+            let h = obs_out
+                .send(Stamp::Source(now), now, |o| {
+                    o.status = LandmarkStatus::Detected.into();
+                    o.x_m = 2.0;
+                    o.y_m = 1.0;
+                })
+                .unwrap();
+            head_out
+                .send(Stamp::Derived(&h), now, |e| {
+                    e.set_theta(std::f64::consts::FRAC_PI_2, 0.0)
+                })
+                .unwrap();
+            last_ns = now;
+            std::thread::sleep(Duration::from_millis(80)); // the control period (test pacing)
+            cmds.for_each(|c| got.push(*c)).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(400));
+        cmds.for_each(|c| got.push(*c)).unwrap();
+        stop.ring().unwrap();
+        assert_eq!(worker.join().unwrap(), LoopExit::Shutdown);
+        let tracking = got
+            .iter()
+            .filter(|c| c.mode == u8::from(CommandMode::Tracking))
+            .count();
+        assert!(tracking >= 4, "one command per estimate: {tracking}");
+        let stale = got
+            .iter()
+            .find(|c| c.mode == u8::from(CommandMode::Stale) && c.header.source_stamp_ns > last_ns)
+            .expect("a watchdog zero");
+        assert_eq!((stale.v_m_s, stale.omega_rad_s), (0.0, 0.0));
+        let after_ms = (stale.header.source_stamp_ns - last_ns) as f64 * 1e-6;
+        assert!(
+            (200.0..=300.0).contains(&after_ms),
+            "zero {after_ms:.1} ms after the last estimate (3 periods = 240 ms)"
+        );
+        drop((plans, obs_out, head_out, cmds, stop, ctx));
+        domain.remove_all();
+    }
+}

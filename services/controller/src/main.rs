@@ -1,0 +1,6 @@
+//! `lodestar-controller`: one process of the lodestar graph (see the library docs).
+#![forbid(unsafe_code)]
+
+fn main() -> std::process::ExitCode {
+    lodestar_node::service_main("controller", lodestar_controller::run)
+}

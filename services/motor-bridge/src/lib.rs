@@ -1,0 +1,194 @@
+//! # lodestar-motor-bridge
+//!
+//! The last stage before the wheels: forwards the controller's commands
+//! (`lodestar/control/wheel_cmd`) to the base (`lodestar/motor/wheel_cmd`; the simulator now,
+//! ARCOS later), and stands guard:
+//! - **watchdog**: no command for `watchdog_periods` control periods (a WaitSet deadline) → a
+//!   zero command (mode `Stale`), repeated every period while it lasts;
+//! - **e-stop**: the operator's abort (`lodestar/operator/command`, e.g. the launcher when a
+//!   process died) latches zero (mode `Aborted`);
+//! - **shutdown**: on SIGINT/SIGTERM a final zero command before exiting.
+
+use lodestar_msgs::{
+    CommandMode, MissionCommand, MissionCommandKind, NodeRole, VelocityCommand, topics,
+};
+use lodestar_node::config::{ConfigError, ServiceConfig, positive};
+use lodestar_node::{
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp,
+    topics as node_topics, waitloop,
+};
+use serde::Deserialize;
+use std::time::Duration;
+
+/// The `params` table.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// No command for this many control periods → zero.
+    #[serde(default = "default_watchdog")]
+    pub watchdog_periods: f64,
+}
+
+fn default_watchdog() -> f64 {
+    3.0
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Staleness limit, seconds.
+    pub watchdog_s: f64,
+}
+
+impl ServiceConfig for Config {
+    type Raw = RawConfig;
+
+    fn validate(raw: RawConfig, env: &NodeEnv) -> Result<Self, ConfigError> {
+        Ok(Config {
+            watchdog_s: positive("watchdog_periods", raw.watchdog_periods)?
+                * env.mission.control_period_s(),
+        })
+    }
+}
+
+/// What to send to the base for one input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Output {
+    /// Forward the command as it is.
+    Forward,
+    /// Zero, with this mode.
+    Zero(CommandMode),
+}
+
+/// The bridge's state: the e-stop latch.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct State {
+    /// Latched by the operator's abort.
+    pub estopped: bool,
+}
+
+/// The pure step: a command in, what goes to the base out.
+pub fn step(state: &State, cmd: &VelocityCommand) -> Output {
+    let finite = cmd.v_m_s.is_finite() && cmd.omega_rad_s.is_finite();
+    if state.estopped {
+        Output::Zero(CommandMode::Aborted)
+    } else if !finite {
+        Output::Zero(CommandMode::Stopped)
+    } else {
+        Output::Forward
+    }
+}
+
+fn send(
+    out: &mut Outbox<VelocityCommand>,
+    stamp: Stamp<'_>,
+    now: u64,
+    input: Option<&VelocityCommand>,
+    o: Output,
+) -> Result<(), NodeError> {
+    out.send(stamp, now, |c| match (o, input) {
+        (Output::Forward, Some(cmd)) => {
+            let h = c.header;
+            *c = *cmd;
+            c.header = h;
+        }
+        (Output::Forward, None) => {
+            c.mode = CommandMode::Stopped.into();
+        }
+        (Output::Zero(mode), _) => {
+            c.mode = mode.into();
+        }
+    })
+    .map(|_| ())
+}
+
+/// Runs the bridge until a signal or the shutdown event; always ends with a zero command.
+pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
+    let commands: Inbox<VelocityCommand> = ctx.subscribe(&topics::COMMAND)?;
+    let operator: Inbox<MissionCommand> = ctx.subscribe(&topics::MISSION_COMMAND)?;
+    let mut base: Outbox<VelocityCommand> =
+        ctx.publish(&node_topics::BASE_COMMAND, NodeRole::Motor)?;
+    let ws = ctx.waitset()?;
+    let attach_err = |e| NodeError::setup("waitset attachment", e);
+    let g_cmd = ws
+        .attach_deadline(commands.listener(), Duration::from_secs_f64(cfg.watchdog_s))
+        .map_err(attach_err)?;
+    let g_op = ws
+        .attach_notification(operator.listener())
+        .map_err(attach_err)?;
+    ctx.ready()?;
+    let mut state = State::default();
+    let clock = &ctx.clock;
+    let exit = waitloop::run(&ctx.node, &ws, &shutdown, |id| {
+        if id.has_event_from(&g_op) {
+            let mut abort = false;
+            operator.for_each(|c| abort |= c.kind() == Ok(MissionCommandKind::Abort))?;
+            if abort && !state.estopped {
+                state.estopped = true;
+                tracing::warn!("operator abort: motors stopped (latched)");
+                let now = clock.now_ns();
+                send(
+                    &mut base,
+                    Stamp::Source(now),
+                    now,
+                    None,
+                    Output::Zero(CommandMode::Aborted),
+                )?;
+            }
+        }
+        if id.has_missed_deadline(&g_cmd) {
+            tracing::debug!("command stale: zero");
+            let now = clock.now_ns();
+            send(
+                &mut base,
+                Stamp::Source(now),
+                now,
+                None,
+                Output::Zero(CommandMode::Stale),
+            )?;
+        } else if id.has_event_from(&g_cmd) {
+            commands.drain_events()?;
+            while let Some(c) = commands.receive()? {
+                ctx.clock.observe(c.header.source_stamp_ns);
+                let now = clock.now_ns();
+                send(
+                    &mut base,
+                    Stamp::Derived(&c.header),
+                    now,
+                    Some(&c),
+                    step(&state, &c),
+                )?;
+            }
+        }
+        Ok(Flow::Continue)
+    })?;
+    let now = clock.now_ns();
+    send(
+        &mut base,
+        Stamp::Source(now),
+        now,
+        None,
+        Output::Zero(CommandMode::Stopped),
+    )?;
+    tracing::info!("stopped: zero velocity sent");
+    Ok(exit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lodestar_msgs::Sample;
+
+    #[test]
+    fn forwards_until_estopped_and_never_forwards_nan() {
+        let mut cmd = VelocityCommand::ZEROED;
+        cmd.v_m_s = 0.3;
+        let mut s = State::default();
+        assert_eq!(step(&s, &cmd), Output::Forward);
+        cmd.omega_rad_s = f64::NAN;
+        assert_eq!(step(&s, &cmd), Output::Zero(CommandMode::Stopped));
+        cmd.omega_rad_s = 0.0;
+        s.estopped = true;
+        assert_eq!(step(&s, &cmd), Output::Zero(CommandMode::Aborted));
+    }
+}

@@ -1,0 +1,6 @@
+//! `lodestar-motor-bridge`: one process of the lodestar graph (see the library docs).
+#![forbid(unsafe_code)]
+
+fn main() -> std::process::ExitCode {
+    lodestar_node::service_main("motor-bridge", lodestar_motor_bridge::run)
+}

@@ -1,0 +1,188 @@
+//! # lodestar-orientation
+//!
+//! The θ estimator (paper Section 6.1): one heading estimate (`lodestar/orientation/estimate`)
+//! per landmark observation (`lodestar/landmarks/detections`), derived from it (same source
+//! stamp). `source = "geometric"` (default) uses the landmark readings; `source = "odometry"` the
+//! odometry's heading (`lodestar/motor/odometry`, the newest sample at or before the
+//! observation's stamp). A lost landmark holds the previous heading (quality `Held`).
+
+use lodestar_algo::estimator::{Estimator, HeadingSource as AlgoSource, Quality};
+use lodestar_algo::geometry::{Pose, Reduced};
+use lodestar_msgs::{
+    HeadingEstimate, HeadingQuality, HeadingSource, LandmarkObservation, LandmarkStatus, NodeRole,
+    Odometry, topics,
+};
+use lodestar_node::config::{ConfigError, ServiceConfig};
+use lodestar_node::{
+    Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+};
+use serde::Deserialize;
+
+/// The `params` table.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// `geometric` (default) or `odometry`.
+    #[serde(default)]
+    pub source: AlgoSource,
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Config {
+    /// Where θ comes from.
+    pub source: AlgoSource,
+}
+
+impl ServiceConfig for Config {
+    type Raw = RawConfig;
+
+    fn validate(raw: RawConfig, _env: &NodeEnv) -> Result<Self, ConfigError> {
+        Ok(Config { source: raw.source })
+    }
+}
+
+/// The estimator state.
+#[derive(Debug, Clone)]
+pub struct State {
+    estimator: Estimator,
+    updates: u32,
+}
+
+/// One estimate (paper frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// θ̂, radians.
+    pub theta_rad: f64,
+    /// The change this step, radians.
+    pub delta_rad: f64,
+    /// Quality on the wire.
+    pub quality: HeadingQuality,
+}
+
+impl State {
+    /// θ̂₀ = π/2 (the start frame).
+    pub fn new(cfg: &Config) -> Self {
+        Self {
+            estimator: Estimator::new(cfg.source, Pose::START.theta_rad),
+            updates: 0,
+        }
+    }
+
+    /// The source on the wire.
+    pub fn wire_source(&self) -> HeadingSource {
+        match self.estimator.source() {
+            AlgoSource::Geometric => HeadingSource::Geometric,
+            AlgoSource::Odometry => HeadingSource::Odometry,
+        }
+    }
+}
+
+/// The pure step: one observation (`None` = landmark lost) and the odometry heading in, the
+/// estimate out.
+pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) -> Estimate {
+    let before = state.estimator.theta_rad();
+    let Some(r) = reading else {
+        return Estimate {
+            theta_rad: before,
+            delta_rad: 0.0,
+            quality: HeadingQuality::Held,
+        };
+    };
+    let e = state.estimator.update(r, odom_theta_rad);
+    state.updates += 1;
+    let quality = match e.quality {
+        Quality::Good
+            if state.updates == 1 && state.estimator.source() == AlgoSource::Geometric =>
+        {
+            HeadingQuality::Initial
+        }
+        Quality::Good => HeadingQuality::Good,
+        Quality::IllConditioned => HeadingQuality::Weak,
+        Quality::InvalidInput => HeadingQuality::Held,
+    };
+    Estimate {
+        theta_rad: e.theta_rad,
+        delta_rad: e.theta_rad - before,
+        quality,
+    }
+}
+
+/// Runs the estimator until a signal or the shutdown event.
+pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
+    let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
+    let odometry: Option<Inbox<Odometry>> = match cfg.source {
+        AlgoSource::Odometry => Some(ctx.subscribe(&topics::ODOMETRY)?),
+        AlgoSource::Geometric => None,
+    };
+    let mut out: Outbox<HeadingEstimate> = ctx.publish(&topics::HEADING, NodeRole::Orientation)?;
+    let ws = ctx.waitset()?;
+    let g = ws
+        .attach_notification(landmarks.listener())
+        .map_err(|e| NodeError::setup("waitset attachment", e))?;
+    ctx.ready()?;
+    let mut state = State::new(&cfg);
+    let source = state.wire_source();
+    let mut odom_theta = Pose::START.theta_rad;
+    waitloop::run(&ctx.node, &ws, &shutdown, |id| {
+        if id.has_event_from(&g) {
+            landmarks.drain_events()?;
+            while let Some(obs) = landmarks.receive()? {
+                if let Some(o) = &odometry {
+                    // Odometry of this tick was published before the scan it derives from.
+                    o.drain_events()?;
+                    while let Some(s) = o.receive()? {
+                        if s.header.source_stamp_ns <= obs.header.source_stamp_ns {
+                            odom_theta = s.pose.to_paper().theta_rad;
+                        }
+                    }
+                }
+                let reading =
+                    (obs.status == u8::from(LandmarkStatus::Detected)).then(|| obs.reduced());
+                let e = step(&mut state, reading, odom_theta);
+                ctx.clock.observe(obs.header.source_stamp_ns);
+                let now = lodestar_node::Clock::now_ns(&ctx.clock);
+                let updates = state.updates;
+                out.send(Stamp::Derived(&obs.header), now, |h| {
+                    h.set_theta(e.theta_rad, e.delta_rad);
+                    h.update_count = updates;
+                    h.source = source.into();
+                    h.quality = e.quality.into();
+                })?;
+            }
+        }
+        Ok(Flow::Continue)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lodestar_algo::geometry::{World, integrate, world_to_reduced};
+
+    #[test]
+    fn tracks_a_turning_robot_and_holds_when_lost() {
+        let cfg = Config {
+            source: AlgoSource::Geometric,
+        };
+        let mut s = State::new(&cfg);
+        let l = World::new(1.0, 2.0);
+        let mut q = Pose::START;
+        let mut last = None;
+        for _ in 0..20 {
+            last = Some(step(&mut s, Some(world_to_reduced(&q, l)), 0.0));
+            q = integrate(&q, 0.2, 0.3, 0.1);
+        }
+        let e = last.unwrap();
+        let truth_before_last = q.theta_rad - 0.03;
+        assert!(
+            (e.theta_rad - truth_before_last).abs() < 1e-9,
+            "{} vs {}",
+            e.theta_rad,
+            truth_before_last
+        );
+        let held = step(&mut s, None, 0.0);
+        assert_eq!(held.theta_rad, e.theta_rad);
+        assert_eq!(held.quality, HeadingQuality::Held);
+    }
+}

@@ -1,0 +1,6 @@
+//! `lodestar-sim`: one process of the lodestar graph (see the library docs).
+#![forbid(unsafe_code)]
+
+fn main() -> std::process::ExitCode {
+    lodestar_node::service_main("sim", lodestar_sim::run)
+}

@@ -1,0 +1,66 @@
+//! The context of one process: its environment, its iceoryx2 node in the run's domain, its clock.
+
+use crate::clock::RunClock;
+use crate::env::{NodeEnv, signal_ready};
+use crate::error::NodeError;
+use crate::port::{Inbox, Outbox};
+use iceoryx2::prelude::*;
+use lodestar_msgs::{NodeRole, Sample, Topic};
+
+/// One process's runtime context.
+pub struct Ctx {
+    /// What the launcher handed over.
+    pub env: NodeEnv,
+    /// The iceoryx2 node (name = process id), in the run's domain.
+    pub node: Node<ipc::Service>,
+    /// Monotonic in real time, simulated in lockstep.
+    pub clock: RunClock,
+}
+
+impl Ctx {
+    /// Creates the node of process `env.id` in `env.domain`. Dead nodes of the domain (a crashed
+    /// predecessor) are cleaned on creation.
+    pub fn new(env: NodeEnv) -> Result<Self, NodeError> {
+        let config = env.domain.iox2_config()?;
+        let name = NodeName::new(&env.id).map_err(|e| NodeError::setup("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .create::<ipc::Service>()
+            .map_err(|e| NodeError::setup("node", e))?;
+        let clock = RunClock::for_run(env.lockstep);
+        Ok(Self { env, node, clock })
+    }
+
+    /// The process id.
+    pub fn id(&self) -> &str {
+        &self.env.id
+    }
+
+    /// Opens `topic` for publishing as `role`.
+    pub fn publish<T: Sample>(
+        &self,
+        topic: &Topic<T>,
+        role: NodeRole,
+    ) -> Result<Outbox<T>, NodeError> {
+        Outbox::open(&self.node, topic, role)
+    }
+
+    /// Opens `topic` for receiving.
+    pub fn subscribe<T: Sample>(&self, topic: &Topic<T>) -> Result<Inbox<T>, NodeError> {
+        Inbox::open(&self.node, topic)
+    }
+
+    /// A WaitSet that returns on SIGINT/SIGTERM.
+    pub fn waitset(&self) -> Result<WaitSet<ipc::Service>, NodeError> {
+        WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| NodeError::setup("waitset", e))
+    }
+
+    /// The readiness handshake: tells the launcher this process's ports are open.
+    pub fn ready(&self) -> Result<(), NodeError> {
+        tracing::debug!(id = %self.env.id, "ready");
+        signal_ready()
+    }
+}

@@ -1,0 +1,50 @@
+//! # lodestar-node
+//!
+//! The runtime every lodestar process shares: the launcher ↔ process contract ([`env`]), the
+//! iceoryx2 node of one run's domain ([`domain`], [`Ctx`]), typed configuration ([`config`]),
+//! tracing to stderr ([`init_tracing`]), clocks ([`clock`]), typed ports that pair each
+//! publish-subscribe service with the event service of the same name ([`port`]), and the blocking
+//! wake-up loop with deadline watchdogs ([`waitloop`]).
+//!
+//! # Layout
+//! - [`env`]: what the launcher hands every child (`LODESTAR_NODE`, JSON) and the readiness line.
+//! - [`domain`]: one run = one iceoryx2 domain (config prefix + root path); stale-run cleanup.
+//! - [`config`]: `RawConfig` (serde, unknown keys rejected) → validated `Config`.
+//! - [`clock`]: the [`Clock`] trait: monotonic in real time, the simulated clock in lockstep.
+//! - [`port`]: [`Outbox`] (publisher + notifier, stamps the header) and [`Inbox`] (subscriber +
+//!   listener, drained on every wake-up).
+//! - [`topics`]: the launcher's and the base's topics (beyond `lodestar_msgs::topics`).
+//! - [`sys`]: the few libc calls the launcher needs (signals, parent-death signal); the only `unsafe`.
+//! - [`waitloop`]: the one blocking loop (WaitSet, listeners with deadlines, signals → shutdown).
+#![deny(unsafe_code)]
+
+pub mod clock;
+pub mod config;
+pub mod ctx;
+pub mod domain;
+pub mod env;
+pub mod error;
+pub mod port;
+pub mod service;
+pub mod sys;
+pub mod topics;
+pub mod trace;
+pub mod waitloop;
+
+pub use clock::{Clock, MonotonicClock, SimClock};
+pub use config::{ConfigError, ServiceConfig};
+pub use ctx::Ctx;
+pub use domain::Domain;
+pub use env::{MissionSettings, NodeEnv};
+pub use error::NodeError;
+pub use port::{Bell, Doorbell, Inbox, Outbox, Stamp};
+pub use service::{check_params, service_main};
+pub use trace::init_tracing;
+pub use waitloop::{Flow, LoopExit, Shutdown};
+
+/// Exit code of a process that stopped cleanly (mission done, or asked to stop).
+pub const EXIT_OK: u8 = 0;
+/// Exit code of a runtime fault (the launcher may restart the process).
+pub const EXIT_FAULT: u8 = 1;
+/// Exit code of a configuration error (the launcher never restarts it).
+pub const EXIT_CONFIG: u8 = 2;

@@ -1,0 +1,229 @@
+//! Typed ports over the catalogue of `lodestar_msgs::topics`. Every topic is a
+//! publish-subscribe service plus an event service of the same name: an [`Outbox`] stamps the
+//! header, sends and notifies; an [`Inbox`] is woken through its listener (attached to the
+//! WaitSet, see [`waitloop`](crate::waitloop)) and then drains the listener and the subscriber.
+//! Never assume one wake-up per sample: events coalesce.
+
+use crate::error::NodeError;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample as IoxSample;
+use iceoryx2::service::port_factory::event;
+use lodestar_msgs::{Channel, Header, NodeRole, Sample, Topic, TopicPublisher, TopicSubscriber};
+
+/// Where a sample's header comes from.
+#[derive(Debug, Clone, Copy)]
+pub enum Stamp<'a> {
+    /// A source sample (sensor reading, simulator tick) taken at this stamp.
+    Source(u64),
+    /// A sample derived from this upstream header (copies its source stamp and hops).
+    Derived(&'a Header),
+}
+
+/// The sending end of a topic: publisher + notifier, a sequence counter and the publisher's role.
+pub struct Outbox<T: Sample> {
+    name: &'static str,
+    role: NodeRole,
+    seq: u64,
+    port: TopicPublisher<ipc::Service, T>,
+    _channel: Channel<ipc::Service, T>,
+}
+
+impl<T: Sample> Outbox<T> {
+    /// Opens `topic` for publishing as `role`.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        topic: &Topic<T>,
+        role: NodeRole,
+    ) -> Result<Self, NodeError> {
+        let channel = topic
+            .open(node)
+            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let port = channel
+            .publisher()
+            .map_err(|e| NodeError::setup("publisher", e.to_string()))?;
+        Ok(Self {
+            name: topic.name(),
+            role,
+            seq: 0,
+            port,
+            _channel: channel,
+        })
+    }
+
+    /// The topic name.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// Samples sent so far (the next sample's `seq`).
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// Loans a zeroed sample in shared memory, lets `fill` write the payload in place, sets the
+    /// header (`stamp`, this outbox's `seq` and role, hop at `now_ns`), sends and notifies.
+    /// Returns the header sent.
+    pub fn send(
+        &mut self,
+        stamp: Stamp<'_>,
+        now_ns: u64,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<Header, NodeError> {
+        let header = match stamp {
+            Stamp::Source(source_ns) => Header::source(self.seq, self.role, source_ns, now_ns),
+            Stamp::Derived(up) => Header::derive_from(up, self.seq, self.role, now_ns),
+        };
+        self.port
+            .publish_with(|payload| {
+                fill(payload);
+                *payload.sample_header_mut() = header;
+            })
+            .map_err(|_| NodeError::Send)?;
+        self.seq += 1;
+        Ok(header)
+    }
+}
+
+/// The receiving end of a topic: subscriber + listener.
+pub struct Inbox<T: Sample> {
+    name: &'static str,
+    port: TopicSubscriber<ipc::Service, T>,
+    _channel: Channel<ipc::Service, T>,
+}
+
+impl<T: Sample> Inbox<T> {
+    /// Opens `topic` for receiving.
+    pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
+        let channel = topic
+            .open(node)
+            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let port = channel
+            .subscriber()
+            .map_err(|e| NodeError::setup("subscriber", e.to_string()))?;
+        Ok(Self {
+            name: topic.name(),
+            port,
+            _channel: channel,
+        })
+    }
+
+    /// The topic name.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.port.listener
+    }
+
+    /// Consumes every pending event (call on each wake-up before draining the subscriber).
+    /// Returns whether a publisher was reported dead.
+    pub fn drain_events(&self) -> Result<bool, NodeError> {
+        self.port.drain_events().map_err(|_| NodeError::Event)
+    }
+
+    /// The next received sample, oldest first (zero copy).
+    pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+        self.port.receive().map_err(|_| NodeError::Receive)
+    }
+
+    /// Drains events and samples, keeping only the newest sample (latest-value consumers).
+    pub fn latest(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+        self.drain_events()?;
+        let mut last = None;
+        while let Some(s) = self.receive()? {
+            last = Some(s);
+        }
+        Ok(last)
+    }
+
+    /// Drains events, then calls `f` on every pending sample, oldest first. Returns the count.
+    pub fn for_each(&self, mut f: impl FnMut(&T)) -> Result<usize, NodeError> {
+        self.drain_events()?;
+        let mut n = 0;
+        while let Some(s) = self.receive()? {
+            f(&s);
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+fn service_name(name: &str) -> Result<ServiceName, NodeError> {
+    ServiceName::new(name).map_err(|e| NodeError::setup("service name", e))
+}
+
+/// Opens (or creates) the bare event service `name`.
+pub fn open_event(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<event::PortFactory<ipc::Service>, NodeError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| NodeError::setup("event service", (name.to_string(), e)))
+}
+
+/// A bare event, sending end (e.g. the launcher's start signal).
+pub struct Bell {
+    notifier: Notifier<ipc::Service>,
+    _event: event::PortFactory<ipc::Service>,
+}
+
+impl Bell {
+    /// Opens event `name` for notifying.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, NodeError> {
+        let event = open_event(node, name)?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| NodeError::setup("notifier", (name.to_string(), e)))?;
+        Ok(Self {
+            notifier,
+            _event: event,
+        })
+    }
+
+    /// Rings; returns how many listeners were notified.
+    pub fn ring(&self) -> Result<usize, NodeError> {
+        self.notifier.notify().map_err(|_| NodeError::Event)
+    }
+}
+
+/// A bare event, receiving end (e.g. waiting for the launcher's start signal).
+pub struct Doorbell {
+    listener: Listener<ipc::Service>,
+    _event: event::PortFactory<ipc::Service>,
+}
+
+impl Doorbell {
+    /// Opens event `name` for listening.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, NodeError> {
+        let event = open_event(node, name)?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| NodeError::setup("listener", (name.to_string(), e)))?;
+        Ok(Self {
+            listener,
+            _event: event,
+        })
+    }
+
+    /// The listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Consumes pending rings; returns whether there was any.
+    pub fn take(&self) -> Result<bool, NodeError> {
+        let mut any = false;
+        self.listener
+            .try_wait(|_| any = true)
+            .map_err(|_| NodeError::Event)?;
+        Ok(any)
+    }
+}

@@ -1,0 +1,442 @@
+//! Integration tests over real processes (issue 5 §5). Each test runs `lodestar launch` in an
+//! iceoryx2 domain of its own.
+//!
+//! - `graph_files_*`: every shipped graph and every `tests/graphs/valid-*.toml` is valid; every
+//!   `tests/graphs/invalid-*.toml` fails with an error naming the file and the key (its first
+//!   line says which: `# expect: KEY`), exit code 2, and starts nothing.
+//! - `lockstep_reproduces_the_in_process_runner`: the oracle graph in lockstep gives the same
+//!   trajectory as `lodestar_algo::mission::run` for the same seed.
+//! - `missions_reach_their_goals`: the full pipeline (laser + detector) on several goals and
+//!   landmark positions reaches the goal within 5 cm and 3°.
+//! - `sigkill_of_the_detector_stops_the_motors`: zero velocity within 3 control periods, the
+//!   death reported, exit code 1.
+//! - `ctrl_c_stops_cleanly`: exit code 130, nothing left in /dev/shm, no process left.
+
+use lodestar_tests::*;
+use std::time::Duration;
+
+#[test]
+fn graph_files_valid_ones_pass_the_check() {
+    let _serial = serial();
+    build_binaries();
+    let mut files: Vec<_> = std::fs::read_dir(root().join("launch"))
+        .unwrap()
+        .chain(std::fs::read_dir(root().join("tests/graphs")).unwrap())
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy().to_string();
+            n.ends_with(".toml") && n != "Cargo.toml" && !n.starts_with("invalid-")
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "{files:?}");
+    for f in files {
+        let out = std::process::Command::new(bin_dir().join("lodestar"))
+            .args(["launch", "--check", "--bin-dir"])
+            .arg(bin_dir())
+            .arg(&f)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            f.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn graph_files_invalid_ones_name_file_and_key_and_start_nothing() {
+    let _serial = serial();
+    build_binaries();
+    let mut n = 0;
+    for e in std::fs::read_dir(root().join("tests/graphs")).unwrap() {
+        let path = e.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if !name.starts_with("invalid-") {
+            continue;
+        }
+        n += 1;
+        let text = std::fs::read_to_string(&path).unwrap();
+        let key = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .unwrap_or_else(|| panic!("{name}: first line must be `# expect: KEY`"))
+            .trim()
+            .to_string();
+        let prefix = unique_prefix("bad");
+        let rel = format!("tests/graphs/{name}");
+        let run = Launch::start(&rel, &[], &prefix);
+        let f = run.finish(Duration::from_secs(20));
+        let err = f.stderr_text();
+        assert_eq!(f.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains(&rel),
+            "{name}: the error must name the file: {err}"
+        );
+        assert!(
+            err.contains(&key),
+            "{name}: the error must name {key:?}: {err}"
+        );
+        assert!(
+            !err.contains("[launch] started"),
+            "{name}: nothing may start: {err}"
+        );
+        assert!(
+            lodestar_node::domain::shm_files_with_prefix(&prefix).is_empty(),
+            "{name}: no shared memory may be created"
+        );
+    }
+    assert!(n >= 6, "only {n} invalid cases");
+}
+
+/// The runner's configuration for a graph's `[mission]` (the defaults the services use).
+fn runner_config(
+    goal: [f64; 3],
+    landmark: [f64; 2],
+    seed: u64,
+    sigma: f64,
+) -> lodestar_algo::mission::MissionConfig {
+    use lodestar_algo::geometry::frames::{Rep103Point, Rep103Pose};
+    use lodestar_algo::mission::{MissionConfig, Rates};
+    use lodestar_algo::sim::{Disturbance, SimConfig};
+    MissionConfig {
+        goal: Rep103Pose::new(goal[0], goal[1], goal[2].to_radians()),
+        landmark: Rep103Point::new(landmark[0], landmark[1]),
+        rates: Rates::ROBOT,
+        sim: SimConfig {
+            disturbance: Disturbance::Gaussian { sigma },
+            seed,
+            ..SimConfig::default()
+        },
+        record_trace: true,
+        ..MissionConfig::default()
+    }
+}
+
+#[test]
+fn lockstep_reproduces_the_in_process_runner() {
+    let _serial = serial();
+    use lodestar_msgs::{GroundTruth, Pose2, topics};
+    let prefix = unique_prefix("eq");
+    let domain = lodestar_node::Domain::with_prefix(&prefix);
+    let rec = Recorder::<GroundTruth>::start(&domain, topics::GROUND_TRUTH, "rec_truth");
+    let run = Launch::start(
+        "tests/graphs/lockstep-oracle.toml",
+        &["--lockstep", "--json"],
+        &prefix,
+    );
+    let f = run.finish(Duration::from_secs(60));
+    let truths = rec.stop();
+    domain.remove_all();
+    assert_eq!(f.status.code(), Some(0), "{}", f.stderr_text());
+    let json = f.json();
+
+    // The same mission in process (the graph file's [mission] and sim params).
+    let report =
+        lodestar_algo::mission::run(runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05))
+            .unwrap();
+    assert_eq!(report.outcome, lodestar_algo::mission::Outcome::Done);
+    let tick_ns = 10_000_000u64;
+    let mut compared = 0;
+    let mut max_dev: f64 = 0.0;
+    for (_, t) in &truths {
+        let k = (t.sim_time_ns / tick_ns) as usize;
+        let Some(row) = report.trace.get(k) else {
+            continue;
+        };
+        let expect = Pose2::from_paper(&row.truth);
+        let dev = (expect.x_m - t.pose.x_m)
+            .abs()
+            .max((expect.y_m - t.pose.y_m).abs())
+            .max((expect.yaw_rad - t.pose.yaw_rad).abs());
+        if dev > 1e-9 && max_dev <= 1e-9 {
+            println!(
+                "first deviation at tick {k} (t = {} s): {dev:e}; graph {:?} runner {:?}",
+                row.t_s, t.pose, expect
+            );
+        }
+        max_dev = max_dev.max(dev);
+        compared += 1;
+    }
+    let control_ticks = report.trace.len() / 8;
+    assert!(
+        compared * 10 >= control_ticks * 9,
+        "compared only {compared} of {control_ticks} control ticks (recorder lost samples)"
+    );
+    // Bit for bit. (θ̂ crosses the wire as a REP-103 yaw, θ − π/2, and comes back as yaw + π/2;
+    // that is exact for the headings of this mission. Should a change make it lose an ulp, the
+    // deviation is ~1e-13; a real difference — a tick off, another order of steps, another time
+    // formula — shows at the 1e-4..1e-2 level.)
+    assert!(
+        max_dev == 0.0,
+        "trajectory deviates from the runner by {max_dev:e}"
+    );
+    // (serde_json's default float parsing may be one ulp off: compare JSON values to 1e-12.)
+    let t = json["mission_time_s"].as_f64().unwrap();
+    assert!(
+        (t - report.executed_time_s).abs() <= 1e-12,
+        "mission time {t} vs {}",
+        report.executed_time_s
+    );
+    let e = json["position_error_m"].as_f64().unwrap();
+    assert!(
+        (e - report.position_error_m).abs() <= 1e-12,
+        "{e} vs {}",
+        report.position_error_m
+    );
+    let opt = json["optimal_time_s"].as_f64().unwrap();
+    assert!(
+        (opt - report.optimal_time_s).abs() <= 1e-12,
+        "{opt} vs {}",
+        report.optimal_time_s
+    );
+    println!(
+        "lockstep = runner: {compared} control ticks compared, max deviation {max_dev:e}, mission {t} s, error {e} m"
+    );
+}
+
+#[test]
+fn missions_reach_their_goals() {
+    let _serial = serial();
+    // (goal x, y, yaw_deg; landmark x, y): ahead, behind, sideways, a turn on the spot's
+    // neighbourhood, landmark left and right.
+    let cases: [([f64; 3], [f64; 2]); 4] = [
+        ([1.5, 0.5, 90.0], [2.0, 1.0]),
+        ([1.0, -1.0, -90.0], [2.0, -0.5]),
+        ([-0.8, 0.6, 180.0], [0.5, -1.5]),
+        ([0.5, 1.2, 45.0], [1.5, -1.0]),
+    ];
+    for (i, (goal, landmark)) in cases.iter().enumerate() {
+        let g = format!("{},{},{}", goal[0], goal[1], goal[2]);
+        let l = format!("{},{}", landmark[0], landmark[1]);
+        let seed = format!("{}", 11 + i);
+        let prefix = unique_prefix("goal");
+        let run = Launch::start(
+            "launch/sim.toml",
+            &[
+                "--lockstep",
+                "--json",
+                "--goal",
+                &g,
+                "--landmark",
+                &l,
+                "--seed",
+                &seed,
+            ],
+            &prefix,
+        );
+        let f = run.finish(Duration::from_secs(90));
+        assert_eq!(f.status.code(), Some(0), "case {i}: {}", f.stderr_text());
+        let j = f.json();
+        let pos = j["position_error_m"].as_f64().unwrap();
+        let yaw = j["yaw_error_rad"].as_f64().unwrap();
+        println!(
+            "case {i}: goal {g} landmark {l}: {:.1} mm, {:.2}°, {} s (optimal {} s)",
+            pos * 1e3,
+            yaw.to_degrees(),
+            j["mission_time_s"],
+            j["optimal_time_s"]
+        );
+        assert!(pos < 0.05 && yaw.abs() < 3f64.to_radians(), "case {i}: {j}");
+        assert_eq!(j["reached"], true, "case {i}: {j}");
+        assert!(
+            lodestar_node::domain::shm_files_with_prefix(&prefix).is_empty(),
+            "case {i}: /dev/shm leftovers"
+        );
+    }
+}
+
+#[test]
+fn sigkill_of_the_detector_stops_the_motors() {
+    let _serial = serial();
+    use lodestar_msgs::{VelocityCommand, topics};
+    let prefix = unique_prefix("kill");
+    let domain = lodestar_node::Domain::with_prefix(&prefix);
+    let to_wheels = Recorder::<VelocityCommand>::start(
+        &domain,
+        lodestar_node::topics::BASE_COMMAND,
+        "rec_base",
+    );
+    let from_ctrl = Recorder::<VelocityCommand>::start(&domain, topics::COMMAND, "rec_ctrl");
+    let run = Launch::start("launch/sim.toml", &["--goal", "2.5,0.0,0.0"], &prefix);
+    let pid = run
+        .child_pid("landmarks", Duration::from_secs(30))
+        .expect("landmarks started");
+    run.wait_line("state=Executing primitive=0", Duration::from_secs(30))
+        .expect("mission executing");
+    std::thread::sleep(Duration::from_millis(1500)); // let the robot drive
+    let kill_ns = lodestar_msgs::monotonic_now_ns();
+    signal(pid, lodestar_node::sys::SIGKILL);
+    let f = run.finish(Duration::from_secs(30));
+    let base = to_wheels.stop();
+    let ctrl = from_ctrl.stop();
+    domain.remove_all();
+    let err = f.stderr_text();
+    assert_eq!(f.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "process landmarks (pid {pid}) was killed by SIGKILL"
+        )),
+        "{err}"
+    );
+    let period_ns = 80_000_000u64; // 12.5 Hz
+    let moving = |c: &VelocityCommand| c.v_m_s != 0.0 || c.omega_rad_s != 0.0;
+    assert!(
+        ctrl.iter().any(|(t, c)| *t < kill_ns && moving(c)),
+        "the robot was moving before the kill"
+    );
+    // The launcher sees the death at once and stops the motors (operator abort → the bridge
+    // latches zero), well before the controller's own watchdog would fire; see
+    // `controller_watchdog_zeroes_and_the_detector_restarts` for that one.
+    let first_zero = base
+        .iter()
+        .find(|(t, c)| *t >= kill_ns && !moving(c))
+        .map(|(t, _)| *t)
+        .expect("a zero command to the base after the kill");
+    let after = (first_zero - kill_ns) as f64 * 1e-6;
+    println!("motor bridge → base: zero velocity {after:.1} ms after the SIGKILL");
+    assert!(
+        first_zero - kill_ns <= 3 * period_ns,
+        "zero only {after:.1} ms after the kill"
+    );
+    assert!(
+        base.iter()
+            .filter(|(t, _)| *t > first_zero)
+            .all(|(_, c)| !moving(c)),
+        "the base moved again after the zero"
+    );
+}
+
+#[test]
+fn controller_watchdog_zeroes_and_the_detector_restarts() {
+    let _serial = serial();
+    use lodestar_msgs::{CommandMode, VelocityCommand, topics};
+    let prefix = unique_prefix("restart");
+    let domain = lodestar_node::Domain::with_prefix(&prefix);
+    let from_ctrl = Recorder::<VelocityCommand>::start(&domain, topics::COMMAND, "rec_ctrl");
+    let run = Launch::start("tests/graphs/restart-detector.toml", &["--json"], &prefix);
+    let pid = run
+        .child_pid("landmarks", Duration::from_secs(30))
+        .expect("landmarks started");
+    run.wait_line("state=Executing primitive=0", Duration::from_secs(30))
+        .expect("mission executing");
+    std::thread::sleep(Duration::from_millis(1000));
+    let kill_ns = lodestar_msgs::monotonic_now_ns();
+    signal(pid, lodestar_node::sys::SIGKILL);
+    run.wait_line("restarting landmarks", Duration::from_secs(10))
+        .expect("restart reported");
+    let f = run.finish(Duration::from_secs(60));
+    let ctrl = from_ctrl.stop();
+    domain.remove_all();
+    let err = f.stderr_text();
+    assert!(
+        err.contains(&format!(
+            "process landmarks (pid {pid}) was killed by SIGKILL"
+        )),
+        "{err}"
+    );
+    // While the detector is down no estimate reaches the controller: its watchdog commands zero
+    // (mode Stale) 3 control periods after the last estimate, and every period after that; a
+    // restart faster than that resumes tracking first. Either way the robot never drives on an
+    // old command for longer than 3 control periods: no gap between commands exceeds them.
+    let done_ns = ctrl
+        .iter()
+        .find(|(t, c)| {
+            *t > kill_ns && c.mode == u8::from(CommandMode::Stopped) && c.primitive_index > 0
+        })
+        .map(|(t, _)| *t)
+        .unwrap_or(u64::MAX);
+    let window: Vec<_> = ctrl
+        .iter()
+        .filter(|(t, _)| *t + 80_000_000 >= kill_ns && *t <= done_ns)
+        .collect();
+    assert!(window.len() > 2, "commands after the kill");
+    let max_gap_ms = window
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0) as f64 * 1e-6)
+        .fold(0.0, f64::max);
+    let stale: Vec<_> = window
+        .iter()
+        .filter(|(_, c)| c.mode == u8::from(CommandMode::Stale))
+        .collect();
+    assert!(
+        stale
+            .iter()
+            .all(|(_, c)| c.v_m_s == 0.0 && c.omega_rad_s == 0.0),
+        "watchdog commands are zero"
+    );
+    println!(
+        "after the SIGKILL: longest gap between commands {max_gap_ms:.1} ms, {} watchdog zero(s)",
+        stale.len()
+    );
+    // 3 control periods of 80 ms (+ 20 ms for a wake-up on a loaded machine).
+    assert!(max_gap_ms <= 260.0, "a command was held {max_gap_ms:.1} ms");
+    // The restarted detector picks the landmark up again and the mission completes.
+    assert_eq!(f.status.code(), Some(0), "{err}");
+    assert_eq!(f.json()["reached"], true, "{}", f.json());
+}
+
+#[test]
+fn ctrl_c_stops_cleanly() {
+    let _serial = serial();
+    let prefix = unique_prefix("int");
+    let run = Launch::start("launch/sim.toml", &["--goal", "3.0,1.0,0.0"], &prefix);
+    let pids: Vec<u32> = [
+        "sim",
+        "scan",
+        "landmarks",
+        "orientation",
+        "supervisor",
+        "controller",
+        "motor-bridge",
+    ]
+    .iter()
+    .map(|id| {
+        run.child_pid(id, Duration::from_secs(30))
+            .unwrap_or_else(|| panic!("{id} started"))
+    })
+    .collect();
+    run.wait_line("state=Executing", Duration::from_secs(30))
+        .expect("mission executing");
+    signal(run.pid(), lodestar_node::sys::SIGINT);
+    let f = run.finish(Duration::from_secs(30));
+    let err = f.stderr_text();
+    assert_eq!(f.status.code(), Some(130), "{err}");
+    assert!(err.contains("SIGINT received"), "{err}");
+    assert!(
+        err.contains("[motor-bridge]") && err.contains("zero velocity sent"),
+        "{err}"
+    );
+    // The motors were stopped before the rest: the bridge's last words come before the
+    // other processes end.
+    for pid in pids {
+        assert!(!alive(pid), "process {pid} is still running");
+    }
+    let left = lodestar_node::domain::shm_files_with_prefix(&prefix);
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    assert!(
+        !std::path::Path::new("/tmp/lodestar").join(&prefix).exists(),
+        "root folder left"
+    );
+}
+
+#[test]
+fn lockstep_is_deterministic() {
+    let _serial = serial();
+    let mut outs = Vec::new();
+    for _ in 0..2 {
+        let prefix = unique_prefix("det");
+        let run = Launch::start(
+            "launch/sim.toml",
+            &["--lockstep", "--json", "--seed", "5"],
+            &prefix,
+        );
+        let f = run.finish(Duration::from_secs(60));
+        assert_eq!(f.status.code(), Some(0), "{}", f.stderr_text());
+        outs.push(f.stdout.last().cloned().unwrap());
+    }
+    assert_eq!(outs[0], outs[1], "same seed, same result");
+}
