@@ -11,6 +11,10 @@
 //! - `sigkill_of_the_detector_stops_the_motors`: zero velocity within 3 control periods, the
 //!   death reported, exit code 1.
 //! - `ctrl_c_stops_cleanly`: exit code 130, nothing left in /dev/shm, no process left.
+//! - `issue_8_*`: the reference profile per graph (both profiles = runner, bit for bit; the
+//!   trapezoid reaches the goal with the full pipeline), `source = "fused"` in a graph, and
+//!   replanning in the supervisor (= the runner with replanning; a mission that misses the goal
+//!   without it reaches it with it).
 
 use lodestar_tests::*;
 use std::time::Duration;
@@ -118,16 +122,31 @@ fn runner_config(
 
 #[test]
 fn lockstep_reproduces_the_in_process_runner() {
+    let report = lockstep_equals_runner(
+        "tests/graphs/lockstep-oracle.toml",
+        &[],
+        runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05),
+    );
+    assert_eq!(report.attempts.len(), 1);
+}
+
+/// Runs `graph` in lockstep (with `args`) and checks it reproduces the in-process runner on
+/// `cfg` (which must record its trace) bit for bit: every control tick's ground truth, the
+/// mission time, the final error, the optimal time and the number of attempts. Returns the
+/// runner's report.
+fn lockstep_equals_runner(
+    graph: &str,
+    args: &[&str],
+    cfg: lodestar_algo::mission::MissionConfig,
+) -> lodestar_algo::mission::MissionReport {
     let _serial = serial();
     use lodestar_msgs::{GroundTruth, Pose2, topics};
     let prefix = unique_prefix("eq");
     let domain = lodestar_node::Domain::with_prefix(&prefix);
     let rec = Recorder::<GroundTruth>::start(&domain, topics::GROUND_TRUTH, "rec_truth");
-    let run = Launch::start(
-        "tests/graphs/lockstep-oracle.toml",
-        &["--lockstep", "--json"],
-        &prefix,
-    );
+    let mut all = vec!["--lockstep", "--json"];
+    all.extend_from_slice(args);
+    let run = Launch::start(graph, &all, &prefix);
     let f = run.finish(Duration::from_secs(60));
     let truths = rec.stop();
     domain.remove_all();
@@ -135,9 +154,7 @@ fn lockstep_reproduces_the_in_process_runner() {
     let json = f.json();
 
     // The same mission in process (the graph file's [mission] and sim params).
-    let report =
-        lodestar_algo::mission::run(runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05))
-            .unwrap();
+    let report = lodestar_algo::mission::run(cfg).unwrap();
     assert_eq!(report.outcome, lodestar_algo::mission::Outcome::Done);
     let tick_ns = 10_000_000u64;
     let mut compared = 0;
@@ -196,6 +213,12 @@ fn lockstep_reproduces_the_in_process_runner() {
     println!(
         "lockstep = runner: {compared} control ticks compared, max deviation {max_dev:e}, mission {t} s, error {e} m"
     );
+    assert_eq!(
+        json["attempts"].as_u64(),
+        Some(report.attempts.len() as u64),
+        "attempts: {json}"
+    );
+    report
 }
 
 #[test]
@@ -439,4 +462,194 @@ fn lockstep_is_deterministic() {
         outs.push(f.stdout.last().cloned().unwrap());
     }
     assert_eq!(outs[0], outs[1], "same seed, same result");
+}
+
+// # Issue 8 in the process graph: the reference profile, the fused estimator, replanning.
+
+/// Issue 8 §1: the trapezoidal profile, set once in the graph's `[mission] reference` (or by
+/// `--profile`) for the supervisor and the controller, reproduces the runner with the same
+/// limits bit for bit, and so does the cosine profile selected on the command line.
+#[test]
+fn issue_8_lockstep_reproduces_the_runner_for_both_profiles() {
+    use lodestar_algo::control::{Limits, TRAPEZOID_SPEED_FRACTION};
+    let base = runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05);
+    let trapezoid = lodestar_algo::mission::MissionConfig {
+        limits: Limits::default().trapezoid(TRAPEZOID_SPEED_FRACTION),
+        ..base
+    };
+    let t = lockstep_equals_runner("tests/graphs/lockstep-trapezoid.toml", &[], trapezoid);
+    // The same graph file with the profile overridden on the command line.
+    let c = lockstep_equals_runner(
+        "tests/graphs/lockstep-trapezoid.toml",
+        &["--profile", "cosine", "--seed", "7"],
+        lodestar_algo::mission::MissionConfig {
+            limits: Limits {
+                reference_speed_fraction: 0.9,
+                ..Limits::default()
+            },
+            ..base
+        },
+    );
+    let t2 = lockstep_equals_runner(
+        "tests/graphs/lockstep-oracle.toml",
+        &["--profile", "trapezoid"],
+        trapezoid,
+    );
+    assert_eq!(t.executed_time_s, t2.executed_time_s);
+    println!(
+        "trapezoid: {:.2} s ({:.2}× optimal), {:.1} mm, peak wheel {:.3} m/s, {:.2} m/s²; \
+         cosine (f = 0.9): {:.2} s ({:.2}×), {:.1} mm, {:.3} m/s, {:.2} m/s²",
+        t.executed_time_s,
+        t.executed_time_s / t.optimal_time_s,
+        t.position_error_m * 1e3,
+        t.peak_wheel_speed_m_s,
+        t.peak_wheel_accel_m_s2,
+        c.executed_time_s,
+        c.executed_time_s / c.optimal_time_s,
+        c.position_error_m * 1e3,
+        c.peak_wheel_speed_m_s,
+        c.peak_wheel_accel_m_s2
+    );
+}
+
+/// Issue 8 §1 with the full pipeline (laser simulation + detector): the trapezoid reaches the
+/// goal.
+#[test]
+fn issue_8_trapezoid_reaches_the_goal_with_the_full_pipeline() {
+    let _serial = serial();
+    let mut results = Vec::new();
+    for profile in ["cosine", "trapezoid"] {
+        let prefix = unique_prefix("prof");
+        let run = Launch::start(
+            "launch/sim.toml",
+            &["--lockstep", "--json", "--profile", profile],
+            &prefix,
+        );
+        let f = run.finish(Duration::from_secs(90));
+        assert_eq!(f.status.code(), Some(0), "{profile}: {}", f.stderr_text());
+        let j = f.json();
+        assert_eq!(j["reached"], true, "{profile}: {j}");
+        println!(
+            "sim.toml {profile}: {} s (optimal {} s), {:.1} mm, {:.2}°",
+            j["mission_time_s"],
+            j["optimal_time_s"],
+            j["position_error_m"].as_f64().unwrap() * 1e3,
+            j["yaw_error_rad"].as_f64().unwrap().to_degrees()
+        );
+        results.push(j["mission_time_s"].as_f64().unwrap());
+    }
+    assert_ne!(results[0], results[1], "the profile reached the processes");
+}
+
+/// Issue 8 §2: `source = "fused"` in a graph file drives the mission with the fused estimator
+/// (the heading estimates say so) and reaches the goal.
+#[test]
+fn issue_8_fused_heading_source_runs_in_the_graph() {
+    let _serial = serial();
+    use lodestar_msgs::{HeadingEstimate, HeadingSource, topics};
+    let prefix = unique_prefix("fused");
+    let domain = lodestar_node::Domain::with_prefix(&prefix);
+    let rec = Recorder::<HeadingEstimate>::start(&domain, topics::HEADING, "rec_heading");
+    let run = Launch::start(
+        "tests/graphs/lockstep-fused.toml",
+        &["--lockstep", "--json"],
+        &prefix,
+    );
+    let f = run.finish(Duration::from_secs(60));
+    let headings = rec.stop();
+    domain.remove_all();
+    assert_eq!(f.status.code(), Some(0), "{}", f.stderr_text());
+    let j = f.json();
+    assert_eq!(j["reached"], true, "{j}");
+    assert!(!headings.is_empty());
+    assert!(
+        headings
+            .iter()
+            .all(|(_, h)| h.source() == Ok(HeadingSource::Fused)),
+        "every estimate from the fused source"
+    );
+    // The in-process runner on the same mission with the fused source.
+    let report = lodestar_algo::mission::run(lodestar_algo::mission::MissionConfig {
+        heading_source: lodestar_algo::estimator::HeadingSource::Fused,
+        ..runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05)
+    })
+    .unwrap();
+    let e = j["position_error_m"].as_f64().unwrap();
+    println!(
+        "fused in the graph: {:.1} mm in {} s; in process: {:.1} mm in {} s",
+        e * 1e3,
+        j["mission_time_s"],
+        report.position_error_m * 1e3,
+        report.executed_time_s
+    );
+}
+
+/// Issue 8 §3: replanning in the supervisor. Under a strong disturbance the mission misses the
+/// goal without replanning and reaches it with up to 3 corrective plans; the replanning run
+/// reproduces the in-process runner with the same policy bit for bit (every attempt).
+#[test]
+fn issue_8_replanning_in_the_graph_reproduces_the_runner_and_reaches_the_goal() {
+    use lodestar_algo::mission::{MissionConfig, ReplanPolicy};
+    let cfg = runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 2, 0.3);
+    let off = {
+        let _serial = serial();
+        let prefix = unique_prefix("noreplan");
+        let run = Launch::start(
+            "tests/graphs/lockstep-replan.toml",
+            &["--lockstep", "--json", "--replan", "0"],
+            &prefix,
+        );
+        let f = run.finish(Duration::from_secs(60));
+        f.json()
+    };
+    // Without replanning: the runner and the graph agree, and both miss the goal.
+    let runner_off = lodestar_algo::mission::run(cfg).unwrap();
+    assert_eq!(off["attempts"], 1, "{off}");
+    assert!(
+        (off["position_error_m"].as_f64().unwrap() - runner_off.position_error_m).abs() <= 1e-12
+    );
+    assert_eq!(off["reached"], false, "{off}");
+    let on = lockstep_equals_runner(
+        "tests/graphs/lockstep-replan.toml",
+        &[],
+        MissionConfig {
+            replan: ReplanPolicy::attempts(3),
+            ..cfg
+        },
+    );
+    assert!(on.attempts.len() > 1, "the mission replanned");
+    assert!(on.attempts.len() <= 4);
+    assert!(on.position_error_m < 0.05, "{}", on.position_error_m);
+    assert!(on.position_error_m < runner_off.position_error_m);
+    for a in &on.attempts {
+        println!(
+            "attempt {}: {:.2}..{:.2} s, estimated {:.1} mm, {:.2}°; truth {:.1} mm, {:.2}°",
+            a.index,
+            a.t_start_s,
+            a.t_end_s,
+            a.estimated_position_error_m * 1e3,
+            a.estimated_yaw_error_rad.to_degrees(),
+            a.position_error_m * 1e3,
+            a.yaw_error_rad.to_degrees()
+        );
+    }
+    println!(
+        "without replanning {:.1} mm (not reached); with {:.1} mm after {} attempts",
+        runner_off.position_error_m * 1e3,
+        on.position_error_m * 1e3,
+        on.attempts.len()
+    );
+}
+
+/// Issue 8 §2: the fused graph reproduces the in-process runner on `HeadingSource::Fused`.
+#[test]
+fn issue_8_lockstep_reproduces_the_runner_with_the_fused_source() {
+    lockstep_equals_runner(
+        "tests/graphs/lockstep-fused.toml",
+        &[],
+        lodestar_algo::mission::MissionConfig {
+            heading_source: lodestar_algo::estimator::HeadingSource::Fused,
+            ..runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05)
+        },
+    );
 }

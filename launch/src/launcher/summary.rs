@@ -24,8 +24,11 @@ pub struct Report {
     pub status: Option<MissionStatus>,
     /// The ground truth at the end.
     pub truth: Option<GroundTruth>,
-    /// The plan.
+    /// The plan (the original one).
     pub plan: Option<Plan>,
+    /// Every plan executed, the original first, then the corrective ones (replanning, issue 8
+    /// §3), each with the ground truth at its start (= the end of the attempt before it).
+    pub attempts: Vec<(Plan, Option<GroundTruth>)>,
     /// Lockstep run.
     pub lockstep: bool,
 }
@@ -73,18 +76,28 @@ impl Report {
             if self.lockstep { "   lockstep" } else { "" }
         );
         if let Some(p) = &self.plan {
-            let parts: Vec<String> = p
-                .primitives()
-                .iter()
-                .map(|q| match q.kind() {
-                    Ok(PrimitiveKind::Rotate) => {
-                        format!("rotate {:+.1}°", q.angle_rad.to_degrees())
-                    }
-                    Ok(PrimitiveKind::Translate) => format!("translate {:+.3} m", q.distance_m),
-                    Err(e) => format!("({e})"),
-                })
-                .collect();
-            let _ = writeln!(o, "plan      {}", parts.join(", "));
+            let _ = writeln!(o, "plan      {}", describe_plan(p));
+        }
+        if self.attempts.len() > 1 {
+            let _ = writeln!(
+                o,
+                "attempts  {} ({} corrective plan(s))",
+                self.attempts.len(),
+                self.attempts.len() - 1
+            );
+            let g = self.mission.goal;
+            for (i, (p, truth)) in self.attempts.iter().enumerate().skip(1) {
+                let before = match truth {
+                    Some(t) => format!(
+                        "after {:.2} s at {:.1} mm, {:.2}° (ground truth)",
+                        t.sim_time_ns as f64 * 1e-9,
+                        (t.pose.x_m - g[0]).hypot(t.pose.y_m - g[1]) * 1e3,
+                        wrap_angle(t.pose.yaw_rad - g[2].to_radians()).to_degrees()
+                    ),
+                    None => "(no ground truth at its start)".into(),
+                };
+                let _ = writeln!(o, "  replan {i}: {before}: {}", describe_plan(p));
+            }
         }
         let (exec, opt) = self.times();
         if exec.is_finite() && opt.is_finite() && opt > 0.0 {
@@ -133,7 +146,26 @@ impl Report {
             "yaw_error_rad": num(yaw),
             "mission_time_s": num(exec),
             "optimal_time_s": num(opt),
+            "attempts": self.attempts.len(),
         })
         .to_string()
+    }
+}
+
+/// A plan's primitives in words.
+fn describe_plan(p: &Plan) -> String {
+    let parts: Vec<String> = p
+        .primitives()
+        .iter()
+        .map(|q| match q.kind() {
+            Ok(PrimitiveKind::Rotate) => format!("rotate {:+.1}°", q.angle_rad.to_degrees()),
+            Ok(PrimitiveKind::Translate) => format!("translate {:+.3} m", q.distance_m),
+            Err(e) => format!("({e})"),
+        })
+        .collect();
+    if parts.is_empty() {
+        "(nothing to do)".into()
+    } else {
+        parts.join(", ")
     }
 }

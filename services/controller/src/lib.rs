@@ -12,13 +12,24 @@
 //! - **Watchdog**: no estimate for `watchdog_periods` control periods (WaitSet deadline) → zero
 //!   (`Stale`), every period while it lasts.
 //! - Mission aborted (`lodestar/mission/status`) → zero (`Aborted`) from then on.
+//! - The references' profile is the graph's `[mission] reference` (the supervisor reads the
+//!   same table, so the two cannot disagree).
+//! - **Replanning** (`[mission] replan`, issue 8 §3; see the supervisor's docs): when a plan
+//!   ends, the controller sends a verdict request (zero, mode `Stale`, primitive index = the
+//!   plan's count; the lockstep simulator does not step on it) instead of the final `Stopped`
+//!   command, and holds that estimate. A corrective plan (a new `plan_id` whose
+//!   `start_stamp_ns` is the held estimate's stamp) is rebuilt from the estimated pose
+//!   (`lodestar_algo::mission::estimated_pose` of the first reading's landmark, the reading at
+//!   that stamp and the held θ̃, as the supervisor computes it) and answers the held estimate
+//!   at once, as the in-process runner does at the same tick; the mission's done status ends
+//!   the wait.
 
 use lodestar_algo::control::{
     ExecutorConfig, ExecutorState, Gains, Observation, Primitive, References, Status,
     step as exec_step,
 };
-use lodestar_algo::geometry::Pose;
-use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates};
+use lodestar_algo::geometry::{Pose, Reduced, reduced_to_world};
+use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates, estimated_pose};
 use lodestar_msgs::convert::reduced_from_body;
 use lodestar_msgs::{
     CommandMode, HeadingEstimate, LandmarkObservation, LandmarkStatus, MissionState, MissionStatus,
@@ -38,9 +49,6 @@ pub struct RawConfig {
     /// `K = diag(k1, k2, k3)` (default `[1, 1, 1]`, the paper's without disturbance).
     #[serde(default)]
     pub gains: Option<[f64; 3]>,
-    /// The references peak at this fraction of the wheel-speed bound.
-    #[serde(default)]
-    pub reference_speed_fraction: Option<f64>,
     /// Time a primitive may take after its τ to converge, seconds.
     #[serde(default)]
     pub settle_s: Option<f64>,
@@ -63,6 +71,8 @@ pub struct Config {
     pub exec: ExecutorConfig,
     /// Staleness limit, seconds.
     pub watchdog_s: f64,
+    /// Replanning is on (`[mission] replan`): a plan's end asks the supervisor's verdict.
+    pub replan: bool,
 }
 
 impl ServiceConfig for Config {
@@ -83,15 +93,10 @@ impl ServiceConfig for Config {
                 .validate()
                 .map_err(|e| ConfigError::invalid("gains", e.to_string()))?;
         }
-        if let Some(f) = raw.reference_speed_fraction {
-            if !(f.is_finite() && f > 0.0 && f <= 1.0) {
-                return Err(ConfigError::invalid(
-                    "reference_speed_fraction",
-                    "must be in (0, 1]",
-                ));
-            }
-            mc.limits.reference_speed_fraction = f;
-        }
+        mc.limits = env.mission.reference.apply(mc.limits);
+        mc.limits
+            .validate()
+            .map_err(|e| ConfigError::invalid("mission.reference", e.to_string()))?;
         if let Some(s) = raw.settle_s {
             mc.settle_s = non_negative("settle_s", s)?;
         }
@@ -109,12 +114,39 @@ impl ServiceConfig for Config {
             exec: mc.executor_config(),
             watchdog_s: positive("watchdog_periods", raw.watchdog_periods)?
                 * env.mission.control_period_s(),
+            replan: env.mission.replan.enabled(),
         })
     }
 }
 
 /// The references of a plan sample: its primitives from the start pose and its first reading.
 pub fn references(plan: &Plan, cfg: &ExecutorConfig) -> Result<References, String> {
+    let r0 = reduced_from_body(plan.landmark_x_m, plan.landmark_y_m);
+    references_from(plan, r0, Pose::START, cfg)
+}
+
+/// The references of a corrective plan sample: its primitives from the pose estimated at its
+/// start (the first reading's landmark, the `reading` at `start_stamp_ns` and the heading
+/// `theta_hat_rad` used there), built from that reading, as
+/// `lodestar_algo::mission::corrective_references` does.
+pub fn corrective_references(
+    plan: &Plan,
+    reading: Reduced,
+    theta_hat_rad: f64,
+    cfg: &ExecutorConfig,
+) -> Result<References, String> {
+    let r0 = reduced_from_body(plan.landmark_x_m, plan.landmark_y_m);
+    let landmark = reduced_to_world(&Pose::START, r0);
+    let from = estimated_pose(landmark, reading, theta_hat_rad);
+    references_from(plan, reading, from, cfg)
+}
+
+fn references_from(
+    plan: &Plan,
+    reading: Reduced,
+    start: Pose,
+    cfg: &ExecutorConfig,
+) -> Result<References, String> {
     let mut prims = Vec::with_capacity(plan.primitives().len());
     for p in plan.primitives() {
         prims.push(match p.kind() {
@@ -123,8 +155,7 @@ pub fn references(plan: &Plan, cfg: &ExecutorConfig) -> Result<References, Strin
             Err(e) => return Err(e.to_string()),
         });
     }
-    let r0 = reduced_from_body(plan.landmark_x_m, plan.landmark_y_m);
-    References::build(&prims, r0, Pose::START, &cfg.limits).map_err(|e| e.to_string())
+    References::build(&prims, reading, start, &cfg.limits).map_err(|e| e.to_string())
 }
 
 /// The controller's state.
@@ -134,6 +165,10 @@ pub struct State {
     plan_id: u32,
     plan_start_ns: u64,
     aborted: bool,
+    /// The mission is done (its status said so).
+    done: bool,
+    /// Replanning: the stamp of the estimate whose verdict is awaited (held, not answered).
+    awaiting: Option<u64>,
 }
 
 /// The command for one (observation, estimate) pair; `None` = wait for the plan.
@@ -169,6 +204,10 @@ pub fn step(
     c.omega_sat_rad_s = cmd.omega_rad_s;
     c.primitive_index = u8::try_from(cmd.primitive_index).unwrap_or(NO_PRIMITIVE);
     c.mode = match cmd.status {
+        Status::Done if cfg.replan && !state.done => {
+            state.awaiting = Some(heading.header.source_stamp_ns);
+            CommandMode::Stale
+        }
         Status::Done => CommandMode::Stopped,
         _ => CommandMode::Tracking,
     }
@@ -221,23 +260,68 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 tracing::warn!("mission aborted: zero velocity from now on");
                 state.aborted = true;
             }
+            if s.state() == Ok(MissionState::Done) && !state.done {
+                state.done = true;
+                if state.awaiting.take().is_some() {
+                    pending = None;
+                }
+            }
         }
         plans.drain_events()?;
         while let Some(p) = plans.receive()? {
-            if p.plan_id != state.plan_id {
-                match references(&p, &cfg.exec) {
-                    Ok(refs) => {
-                        state.exec = Some(ExecutorState::new(refs));
-                        state.plan_id = p.plan_id;
-                        state.plan_start_ns = p.start_stamp_ns;
-                        tracing::info!(
-                            plan_id = p.plan_id,
-                            primitives = refs.len(),
-                            "plan received"
-                        );
+            if p.plan_id == state.plan_id {
+                continue;
+            }
+            // A corrective plan starts at the held estimate (replanning).
+            let corrective = match (state.exec.is_some(), &pending) {
+                (true, Some(h)) if state.awaiting == Some(p.start_stamp_ns) => {
+                    let reading = recent
+                        .iter()
+                        .flatten()
+                        .find(|o| o.header.source_stamp_ns == p.start_stamp_ns)
+                        .map(|o| o.reduced());
+                    match reading {
+                        Some(r) => Some((r, h.theta_rad())),
+                        None => {
+                            tracing::error!("corrective plan without its reading: ignored");
+                            continue;
+                        }
                     }
-                    Err(e) => tracing::error!("unusable plan: {e}"),
                 }
+                (true, _) => {
+                    tracing::error!(plan_id = p.plan_id, "unexpected new plan: ignored");
+                    continue;
+                }
+                (false, _) if p.plan_id > 1 => {
+                    // A restarted controller lacks the heading the corrective plan started from.
+                    tracing::error!(
+                        plan_id = p.plan_id,
+                        "a corrective plan cannot be resumed after a restart: ignored"
+                    );
+                    continue;
+                }
+                (false, _) => None,
+            };
+            let built = match corrective {
+                Some((r, theta)) => corrective_references(&p, r, theta, &cfg.exec),
+                None => references(&p, &cfg.exec),
+            };
+            match built {
+                Ok(refs) => {
+                    state.exec = Some(ExecutorState::new(refs));
+                    state.plan_id = p.plan_id;
+                    if corrective.is_none() {
+                        state.plan_start_ns = p.start_stamp_ns;
+                    }
+                    state.awaiting = None;
+                    tracing::info!(
+                        plan_id = p.plan_id,
+                        primitives = refs.len(),
+                        corrective = corrective.is_some(),
+                        "plan received"
+                    );
+                }
+                Err(e) => tracing::error!("unusable plan: {e}"),
             }
         }
         landmarks.drain_events()?;
@@ -245,10 +329,15 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             let slot = (o.header.seq % recent.len() as u64) as usize;
             recent[slot] = Some(*o);
         }
-        // The estimate waiting for the plan first, then the new ones (no allocation).
+        // The estimate waiting for the plan first, then the new ones (no allocation). While a
+        // verdict is awaited (replanning) every estimate waits.
         headings.drain_events()?;
-        let mut first = pending.take();
-        loop {
+        let mut first = if state.awaiting.is_none() {
+            pending.take()
+        } else {
+            None
+        };
+        while state.awaiting.is_none() {
             let h = match first.take() {
                 Some(h) => h,
                 None => match headings.receive()? {
@@ -257,11 +346,23 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 },
             };
             let stamp = h.header.source_stamp_ns;
-            let obs = recent
-                .iter()
-                .flatten()
-                .find(|o| o.header.source_stamp_ns == stamp)
-                .copied();
+            let find = |recent: &[Option<LandmarkObservation>; 8]| {
+                recent
+                    .iter()
+                    .flatten()
+                    .find(|o| o.header.source_stamp_ns == stamp)
+                    .copied()
+            };
+            let mut obs = find(&recent);
+            if obs.is_none() {
+                // The observation may have arrived after the drain above (it always reaches
+                // this process before the estimate derived from it is published): drain again.
+                while let Some(o) = landmarks.receive()? {
+                    let slot = (o.header.seq % recent.len() as u64) as usize;
+                    recent[slot] = Some(*o);
+                }
+                obs = find(&recent);
+            }
             let Some(obs) = obs else {
                 tracing::warn!(stamp, "estimate without its observation: zero");
                 clock.observe(stamp);
@@ -287,6 +388,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                         s.header = hd;
                     })?;
                     stale_reported = false;
+                    if state.awaiting.is_some() {
+                        pending = Some(h);
+                    }
                 }
             }
         }
@@ -347,6 +451,53 @@ mod tests {
         s.aborted = true;
         let c = step(&mut s, &cfg, &obs, &h, 0.6).unwrap();
         assert_eq!((c.v_m_s, c.mode), (0.0, u8::from(CommandMode::Aborted)));
+    }
+
+    /// With replanning on, the end of a plan is a verdict request (zero, `Stale`, index =
+    /// count) that holds the estimate; a corrective plan is rebuilt from the estimated pose.
+    #[test]
+    fn a_plan_end_asks_for_the_verdict_with_replanning_on() {
+        let mut env = NodeEnv::standalone("controller");
+        env.mission.replan = lodestar_algo::mission::ReplanPolicy::attempts(2);
+        let cfg = Config::from_env(&env).unwrap();
+        assert!(cfg.replan);
+        let mut s = State::default();
+        let mut obs = LandmarkObservation::ZEROED;
+        obs.status = LandmarkStatus::Detected.into();
+        obs.x_m = 2.0;
+        obs.y_m = 1.0;
+        let mut h = HeadingEstimate::ZEROED;
+        h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
+        h.header.source_stamp_ns = 42;
+        let mut plan = Plan::ZEROED;
+        plan.plan_id = 1;
+        plan.landmark_x_m = 2.0;
+        plan.landmark_y_m = 1.0;
+        let mut p = lodestar_msgs::PrimitiveRef::ZEROED;
+        p.kind = PrimitiveKind::Translate.into();
+        p.distance_m = 0.001;
+        plan.push_primitive(p).unwrap();
+        s.exec = Some(ExecutorState::new(references(&plan, &cfg.exec).unwrap()));
+        s.plan_id = 1;
+        // Far past τ and the settle time: the executor is done.
+        step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
+        let c = step(&mut s, &cfg, &obs, &h, 100.0).unwrap();
+        assert_eq!(c.mode, u8::from(CommandMode::Stale));
+        assert_eq!((c.primitive_index, c.v_m_s), (1, 0.0));
+        assert_eq!(s.awaiting, Some(42));
+        // The corrective plan from the pose the reading and θ̂ give (here the start).
+        let refs = corrective_references(&plan, obs.reduced(), h.theta_rad(), &cfg.exec).unwrap();
+        let start = refs.start;
+        assert!(
+            start.x_m.abs() < 1e-12 && start.y_m.abs() < 1e-12,
+            "{start:?}"
+        );
+        assert_eq!(start.theta_rad, h.theta_rad());
+        assert_eq!((refs.len(), refs.as_slice()[0].amount), (1, 0.001));
+        // Once the mission is done, the end is a plain stop.
+        s.done = true;
+        let c = step(&mut s, &cfg, &obs, &h, 101.0).unwrap();
+        assert_eq!(c.mode, u8::from(CommandMode::Stopped));
     }
 }
 

@@ -4,7 +4,10 @@
 //! per landmark observation (`lodestar/landmarks/detections`), derived from it (same source
 //! stamp). `source = "geometric"` (default) uses the landmark readings; `source = "odometry"` the
 //! odometry's heading (`lodestar/motor/odometry`, the newest sample at or before the
-//! observation's stamp). A lost landmark holds the previous heading (quality `Held`).
+//! observation's stamp); `source = "fused"` both (`lodestar_algo::estimator::FusedEstimator`,
+//! issue 8 §2: the geometric increments weighed against the odometry's by a small Kalman
+//! filter). A lost landmark holds the previous heading (quality `Held`). The first update of
+//! the geometric and fused sources is reported as `Initial`.
 
 use lodestar_algo::estimator::{Estimator, HeadingSource as AlgoSource, Quality};
 use lodestar_algo::geometry::{Pose, Reduced};
@@ -22,7 +25,8 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawConfig {
-    /// `geometric` (default) or `odometry`.
+    /// `geometric` (default), `odometry` or `fused` (the last two subscribe to
+    /// `lodestar/motor/odometry`).
     #[serde(default)]
     pub source: AlgoSource,
 }
@@ -74,6 +78,7 @@ impl State {
         match self.estimator.source() {
             AlgoSource::Geometric => HeadingSource::Geometric,
             AlgoSource::Odometry => HeadingSource::Odometry,
+            AlgoSource::Fused => HeadingSource::Fused,
         }
     }
 }
@@ -92,9 +97,7 @@ pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) ->
     let e = state.estimator.update(r, odom_theta_rad);
     state.updates += 1;
     let quality = match e.quality {
-        Quality::Good
-            if state.updates == 1 && state.estimator.source() == AlgoSource::Geometric =>
-        {
+        Quality::Good if state.updates == 1 && state.estimator.source() != AlgoSource::Odometry => {
             HeadingQuality::Initial
         }
         Quality::Good => HeadingQuality::Good,
@@ -112,7 +115,7 @@ pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) ->
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
     let odometry: Option<Inbox<Odometry>> = match cfg.source {
-        AlgoSource::Odometry => Some(ctx.subscribe(&topics::ODOMETRY)?),
+        AlgoSource::Odometry | AlgoSource::Fused => Some(ctx.subscribe(&topics::ODOMETRY)?),
         AlgoSource::Geometric => None,
     };
     let mut out: Outbox<HeadingEstimate> = ctx.publish(&topics::HEADING, NodeRole::Orientation)?;
@@ -184,5 +187,34 @@ mod tests {
         let held = step(&mut s, None, 0.0);
         assert_eq!(held.theta_rad, e.theta_rad);
         assert_eq!(held.quality, HeadingQuality::Held);
+    }
+
+    #[test]
+    fn fused_is_selectable_and_tracks_with_the_odometry() {
+        let mut env = NodeEnv::standalone("orientation");
+        env.params = serde_json::json!({"source": "fused"});
+        let cfg = Config::from_env(&env).unwrap();
+        assert_eq!(cfg.source, AlgoSource::Fused);
+        let mut s = State::new(&cfg);
+        assert_eq!(s.wire_source(), HeadingSource::Fused);
+        let l = World::new(1.0, 2.0);
+        let mut q = Pose::START;
+        let mut last = None;
+        for i in 0..20 {
+            let e = step(&mut s, Some(world_to_reduced(&q, l)), q.theta_rad);
+            if i == 0 {
+                assert_eq!(e.quality, HeadingQuality::Initial);
+            }
+            last = Some((e, q.theta_rad));
+            q = integrate(&q, 0.2, 0.3, 0.1);
+        }
+        let (e, truth) = last.unwrap();
+        assert!(
+            (e.theta_rad - truth).abs() < 1e-9,
+            "{} vs {truth}",
+            e.theta_rad
+        );
+        env.params = serde_json::json!({"source": "kalman"});
+        assert!(Config::from_env(&env).is_err());
     }
 }

@@ -9,7 +9,8 @@
 //! - [`OdometryHeading`]: θ from the odometry's heading, relative to where it started.
 //! - [`FusedEstimator`]: the geometric increments fused with the odometry by a small Kalman
 //!   filter (issue 8 §2); exact on noiseless arcs, robust abeam. Not the default.
-//! - [`Estimator`]: one of the two, selected by a [`HeadingSource`] (configuration).
+//! - [`Estimator`]: one of the three, selected by a [`HeadingSource`] (configuration:
+//!   `geometric`, the default, `odometry` or `fused`).
 //!
 //! Every update returns a [`HeadingEstimate`]: the heading and a [`Quality`] flag. The heading is
 //! never NaN: a step that carries no information holds the previous heading and says so.
@@ -93,15 +94,23 @@ pub enum HeadingSource {
     Geometric,
     /// The odometry's heading.
     Odometry,
+    /// The geometric increments fused with the odometry ([`FusedEstimator`], parameters in
+    /// [`FusedConfig`]; issue 8 §2). Not the default.
+    Fused,
 }
 
 /// A heading estimator selected by configuration.
+// One per mission or process, never moved in the loop: the fused filter's state stays inline
+// (no allocation) rather than boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Estimator {
     /// The geometric method.
     Geometric(GeometricEstimator),
     /// Odometry.
     Odometry(OdometryHeading),
+    /// The fusion of both.
+    Fused(FusedEstimator),
 }
 
 impl Estimator {
@@ -110,6 +119,7 @@ impl Estimator {
         match source {
             HeadingSource::Geometric => Estimator::Geometric(GeometricEstimator::new(theta0_rad)),
             HeadingSource::Odometry => Estimator::Odometry(OdometryHeading::new(theta0_rad)),
+            HeadingSource::Fused => Estimator::Fused(FusedEstimator::new(theta0_rad)),
         }
     }
 
@@ -118,6 +128,7 @@ impl Estimator {
         match self {
             Estimator::Geometric(_) => HeadingSource::Geometric,
             Estimator::Odometry(_) => HeadingSource::Odometry,
+            Estimator::Fused(_) => HeadingSource::Fused,
         }
     }
 
@@ -127,6 +138,7 @@ impl Estimator {
         match self {
             Estimator::Geometric(g) => g.update(reading),
             Estimator::Odometry(o) => o.update(odom_theta_rad),
+            Estimator::Fused(f) => f.update(reading, odom_theta_rad),
         }
     }
 
@@ -135,6 +147,7 @@ impl Estimator {
         match self {
             Estimator::Geometric(g) => g.theta_rad(),
             Estimator::Odometry(o) => o.theta_rad(),
+            Estimator::Fused(f) => f.theta_rad(),
         }
     }
 }
@@ -168,6 +181,14 @@ mod tests {
             "\"geometric\""
         );
         assert!(serde_json::from_str::<HeadingSource>("\"Geometric\"").is_err());
+        let f: HeadingSource = serde_json::from_str("\"fused\"").unwrap();
+        assert_eq!(f, HeadingSource::Fused);
+        assert_eq!(serde_json::to_string(&f).unwrap(), "\"fused\"");
+        assert_eq!(HeadingSource::default(), HeadingSource::Geometric);
+        assert_eq!(
+            Estimator::new(HeadingSource::Fused, FRAC_PI_2).source(),
+            HeadingSource::Fused
+        );
     }
 
     #[test]

@@ -66,6 +66,10 @@
 //! start estimate, how it ended, and its final errors both by the estimate and by ground truth.
 //! No random stream is touched by replanning, so with replanning off a mission is bit-identical
 //! to one without the option.
+//!
+//! The process graph does the same across processes (`[mission] replan` in the graph file; the
+//! supervisor decides and plans, the controller holds tick `k` until the verdict; see the
+//! `lodestar-supervisor` crate docs), and reproduces this runner bit for bit in lockstep.
 
 use crate::control::{
     Command, Desired, ExecutorConfig, ExecutorState, Feedforward, Gains, Limits, Mode, Observation,
@@ -219,7 +223,8 @@ impl ReplanPolicy {
             && wrap_angle(estimate.theta_rad - goal.theta_rad).abs() <= self.yaw_tol_rad
     }
 
-    fn validate(&self) -> Result<(), MissionError> {
+    /// Checks the tolerances are finite and `>= 0`.
+    pub fn validate(&self) -> Result<(), MissionError> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
         if !(ok(self.position_tol_m) && ok(self.yaw_tol_rad)) {
             return Err(MissionError::Config {
