@@ -3,7 +3,9 @@
 //!
 //! - `graph_files_*`: every shipped graph and every `tests/graphs/valid-*.toml` is valid; every
 //!   `tests/graphs/invalid-*.toml` fails with an error naming the file and the key (its first
-//!   line says which: `# expect: KEY`), exit code 2, and starts nothing.
+//!   line says which: `# expect: KEY`; an optional second line `# args: ...` gives the
+//!   launcher's options, e.g. `--set`, a device option, `--lockstep`), exit code 2, and starts
+//!   nothing.
 //! - `lockstep_reproduces_the_in_process_runner`: the oracle graph in lockstep gives the same
 //!   trajectory as `lodestar_algo::mission::run` for the same seed.
 //! - `missions_reach_their_goals`: the full pipeline (laser + detector) on several goals and
@@ -15,6 +17,9 @@
 //!   trapezoid reaches the goal with the full pipeline), `source = "fused"` in a graph, and
 //!   replanning in the supervisor (= the runner with replanning; a mission that misses the goal
 //!   without it reaches it with it).
+//! - `issue_7_*`: the device options (`--urg-front/--urg-rear/--base`) set the robot graphs'
+//!   ports before the services' checks, and `--lockstep` is refused up front on device graphs.
+//!   (The robot-emulated mission itself: `services/emulators/tests/emulators_process.rs`.)
 
 use lodestar_tests::*;
 use std::time::Duration;
@@ -70,9 +75,14 @@ fn graph_files_invalid_ones_name_file_and_key_and_start_nothing() {
             .unwrap_or_else(|| panic!("{name}: first line must be `# expect: KEY`"))
             .trim()
             .to_string();
+        let args: Vec<&str> = text
+            .lines()
+            .nth(1)
+            .and_then(|l| l.strip_prefix("# args: "))
+            .map_or_else(Vec::new, |a| a.split_whitespace().collect());
         let prefix = unique_prefix("bad");
         let rel = format!("tests/graphs/{name}");
-        let run = Launch::start(&rel, &[], &prefix);
+        let run = Launch::start(&rel, &args, &prefix);
         let f = run.finish(Duration::from_secs(20));
         let err = f.stderr_text();
         assert_eq!(f.status.code(), Some(2), "{name}: {err}");
@@ -226,11 +236,16 @@ fn missions_reach_their_goals() {
     let _serial = serial();
     // (goal x, y, yaw_deg; landmark x, y): ahead, behind, sideways, a turn on the spot's
     // neighbourhood, landmark left and right.
-    let cases: [([f64; 3], [f64; 2]); 4] = [
+    let cases: [([f64; 3], [f64; 2]); 7] = [
         ([1.5, 0.5, 90.0], [2.0, 1.0]),
         ([1.0, -1.0, -90.0], [2.0, -0.5]),
         ([-0.8, 0.6, 180.0], [0.5, -1.5]),
         ([0.5, 1.2, 45.0], [1.5, -1.0]),
+        // Long rotations at up to 2.8 rad/s, then a line past the landmark abeam: failed with
+        // the scan's motion skew (no de-skew) and the geometric estimator (0/0 abeam).
+        ([-0.8, 0.6, 180.0], [1.0, 1.5]),
+        ([2.5, -1.0, -120.0], [1.5, 1.0]),
+        ([-0.8, 0.6, 180.0], [-1.0, 1.0]),
     ];
     for (i, (goal, landmark)) in cases.iter().enumerate() {
         let g = format!("{},{},{}", goal[0], goal[1], goal[2]);
@@ -651,5 +666,64 @@ fn issue_8_lockstep_reproduces_the_runner_with_the_fused_source() {
             heading_source: lodestar_algo::estimator::HeadingSource::Fused,
             ..runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05)
         },
+    );
+}
+
+/// Issue 7 §4: the device options set the robot graph's ports (`--check` validates the result
+/// with the services' own checks), and `--lockstep` is refused up front on the device graphs.
+#[test]
+fn issue_7_device_options_pass_the_check_and_lockstep_is_refused_on_devices() {
+    let _serial = serial();
+    build_binaries();
+    let check = |graph: &str, args: &[&str]| {
+        let out = std::process::Command::new(bin_dir().join("lodestar"))
+            .current_dir(root())
+            .args(["launch", graph, "--check", "--bin-dir"])
+            .arg(bin_dir())
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let devices = [
+        "--urg-front",
+        "/dev/ttyACM0",
+        "--urg-rear",
+        "/dev/ttyACM1",
+        "--base",
+        "/dev/ttyUSB0",
+    ];
+    let (code, err) = check("launch/robot.toml", &devices);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, err) = check("launch/mobilesim.toml", &["--base", "tcp:192.168.0.5:8101"]);
+    assert_eq!(code, Some(0), "{err}");
+    // The two URG ports must differ: the check sees the overridden values.
+    let (code, err) = check("launch/robot.toml", &["--urg-rear", "/dev/ttyACM0"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("rear_port") && err.contains("--urg-rear /dev/ttyACM0"),
+        "{err}"
+    );
+    for graph in [
+        "launch/robot.toml",
+        "launch/robot-emulated.toml",
+        "launch/mobilesim.toml",
+    ] {
+        let (code, err) = check(graph, &["--lockstep"]);
+        assert_eq!(code, Some(2), "{graph}: {err}");
+        assert!(
+            err.contains("--lockstep") && err.contains("real time"),
+            "{graph}: {err}"
+        );
+        assert!(!err.contains("[launch] started"), "{graph}: {err}");
+    }
+    let (code, err) = check("launch/sim.toml", &["--urg-front", "/dev/ttyACM0"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--urg-front") && err.contains("lodestar-urg"),
+        "{err}"
     );
 }

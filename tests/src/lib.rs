@@ -43,6 +43,9 @@ pub const BINARIES: &[&str] = &[
     "lodestar-supervisor",
     "lodestar-controller",
     "lodestar-motor-bridge",
+    "lodestar-urg",
+    "lodestar-arcos",
+    "lodestar-emulators",
 ];
 
 /// Builds the launcher and the process binaries in this profile (once per test binary).

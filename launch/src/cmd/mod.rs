@@ -5,6 +5,7 @@
 //! Exit codes: 0 success, 1 runtime failure, 2 bad arguments or bad input.
 
 pub mod args;
+pub mod bench;
 pub mod detect;
 pub mod estimate;
 pub mod experiment;
@@ -36,6 +37,8 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Run a process graph (e.g. `launch/sim.toml`): one whole mission in simulation.
     Launch(launch::LaunchArgs),
+    /// Latency of the real process graph beside UDS + bincode and the floor (issue 6).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs a parsed command line.
@@ -46,6 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Detect(a) => detect::run(a),
         Command::Experiment(a) => experiment::run(a),
         Command::Launch(a) => launch::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
 

@@ -91,6 +91,14 @@ pub struct Options {
     pub bin_dir: Option<PathBuf>,
     /// Validate the graph and exit (0 valid, 2 invalid); start nothing.
     pub check: bool,
+    /// `[mission] replan.max_attempts` override.
+    pub replan: Option<u32>,
+    /// `[mission] reference.profile` override.
+    pub profile: Option<lodestar_algo::control::ReferenceProfile>,
+    /// Write each process's CPU time (just before the stop) to this JSON file (`lodestar bench`).
+    pub stats_out: Option<PathBuf>,
+    /// Changes to `[process.params]` (`--set`, the device options), applied before validation.
+    pub overrides: Vec<graph::ParamOverride>,
 }
 
 /// How a run ended.
@@ -136,7 +144,19 @@ pub fn launch(opts: Options, check_params: ParamsCheck, known_topics: &[&str]) -
             .and_then(|p| p.parent().map(|d| d.to_path_buf()))
             .unwrap_or_else(|| PathBuf::from("."))
     });
-    let graph = match Graph::load(&opts.graph, &bin_dir, known_topics, check_params) {
+    let graph = match Graph::load(
+        &opts.graph,
+        &bin_dir,
+        known_topics,
+        check_params,
+        &opts.overrides,
+    )
+    .and_then(|g| {
+        if opts.lockstep {
+            g.check_lockstep(check_params)?;
+        }
+        Ok(g)
+    }) {
         Ok(g) => g,
         Err(e) => {
             eprintln!("lodestar: error: {e}");
@@ -208,6 +228,11 @@ pub fn launch(opts: Options, check_params: ParamsCheck, known_topics: &[&str]) -
     }
     let mut run = Run::new(&graph, &opts, mission, domain.clone(), tx, rx);
     let outcome = run.execute();
+    if let Some(path) = &opts.stats_out
+        && let Err(e) = std::fs::write(path, run.cpu_stats_json())
+    {
+        eprintln!("[launch] cannot write {}: {e}", path.display());
+    }
     run.shutdown(&outcome);
     let report = run.report(&outcome);
     drop(run);
@@ -240,11 +265,15 @@ fn describe(o: &Outcome) -> String {
 }
 
 fn mission_settings(graph: &Graph, opts: &Options) -> Result<Option<MissionSettings>, String> {
-    let overrides = opts.goal.is_some() || opts.landmark.is_some() || opts.seed.is_some();
+    let overrides = opts.goal.is_some()
+        || opts.landmark.is_some()
+        || opts.seed.is_some()
+        || opts.replan.is_some()
+        || opts.profile.is_some();
     let Some(mut m) = graph.mission else {
         if overrides {
             return Err(format!(
-                "{}: --goal/--landmark/--seed need a [mission] table in the graph",
+                "{}: --goal/--landmark/--seed/--replan/--profile need a [mission] table in the graph",
                 graph.path.display()
             ));
         }
@@ -258,6 +287,12 @@ fn mission_settings(graph: &Graph, opts: &Options) -> Result<Option<MissionSetti
     }
     if let Some(s) = opts.seed {
         m.seed = s;
+    }
+    if let Some(n) = opts.replan {
+        m.replan.max_attempts = n;
+    }
+    if let Some(p) = opts.profile {
+        m.reference.profile = p;
     }
     Ok(Some(m))
 }
@@ -288,7 +323,11 @@ struct Run<'g> {
     done_status: Option<MissionStatus>,
     truths: VecDeque<GroundTruth>,
     plan: Option<Plan>,
+    /// Every plan of the mission (the original, then the corrective ones) with the ground truth
+    /// at its start.
+    attempts: Vec<(Plan, Option<GroundTruth>)>,
     aborted_motors: bool,
+    go_at: Option<Instant>,
 }
 
 impl<'g> Run<'g> {
@@ -316,8 +355,27 @@ impl<'g> Run<'g> {
             done_status: None,
             truths: VecDeque::new(),
             plan: None,
+            attempts: Vec::new(),
             aborted_motors: false,
+            go_at: None,
         }
+    }
+
+    /// `{"wall_s": f, "cpu": [{"name", "cpu_ns", "cores"}]}`: CPU time of every running process
+    /// so far and the wall time since "go".
+    fn cpu_stats_json(&self) -> String {
+        let wall_s = self.go_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        let cpu: Vec<serde_json::Value> = self
+            .procs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, st)| {
+                let ns = sys::cpu_time_ns(st.pid.filter(|_| st.running)?)?;
+                Some(serde_json::json!({"name": self.id(i), "cpu_ns": ns,
+                    "cores": if wall_s > 0.0 { ns as f64 * 1e-9 / wall_s } else { 0.0 }}))
+            })
+            .collect();
+        serde_json::json!({"wall_s": wall_s, "cpu": cpu}).to_string()
     }
 
     fn id(&self, i: usize) -> &str {
@@ -355,6 +413,11 @@ impl<'g> Run<'g> {
                 self.graph.binaries[i].display()
             )
         })?;
+        let cpus = self.graph.cpus_of(i);
+        if let Err(e) = sys::set_affinity(pid, cpus) {
+            sys::send_signal(pid, sys::SIGKILL);
+            return Err(format!("cannot pin {:?} to CPUs {cpus:?}: {e}", p.id));
+        }
         let ready_timeout = Duration::from_secs_f64(self.graph.meta.ready_timeout_s);
         let st = &mut self.procs[i];
         st.pid = Some(pid);
@@ -363,7 +426,11 @@ impl<'g> Run<'g> {
         st.running = true;
         st.open_pipes = 2;
         st.ready_deadline = Some(Instant::now() + ready_timeout);
-        eprintln!("[launch] started {} (pid {pid})", p.id);
+        if cpus.is_empty() {
+            eprintln!("[launch] started {} (pid {pid})", p.id);
+        } else {
+            eprintln!("[launch] started {} (pid {pid}, CPUs {cpus:?})", p.id);
+        }
         Ok(())
     }
 
@@ -459,6 +526,7 @@ impl<'g> Run<'g> {
                             }
                         } else {
                             self.started = true;
+                            self.go_at = Some(Instant::now());
                             eprintln!("[launch] all {} processes ready: go", order.len());
                             if let Some(m) = &self.monitor {
                                 m.request(Request::Start);
@@ -525,7 +593,20 @@ impl<'g> Run<'g> {
                 }
                 self.truths.push_back(t);
             }
-            Event::Plan(p) => self.plan = Some(*p),
+            Event::Plan(p) => {
+                if self.attempts.iter().all(|(q, _)| q.plan_id != p.plan_id) {
+                    let truth = self
+                        .truths
+                        .iter()
+                        .rev()
+                        .find(|t| t.header.source_stamp_ns == p.header.source_stamp_ns)
+                        .copied();
+                    self.attempts.push((*p, truth));
+                }
+                if self.plan.is_none() {
+                    self.plan = Some(*p);
+                }
+            }
             Event::Ready { .. } | Event::Exited { .. } | Event::MonitorReady => {}
         }
         None
@@ -686,6 +767,7 @@ impl<'g> Run<'g> {
             status,
             truth,
             plan: self.plan,
+            attempts: self.attempts.clone(),
             lockstep: self.opts.lockstep,
         })
     }

@@ -8,6 +8,10 @@
 //! - **e-stop**: the operator's abort (`lodestar/operator/command`, e.g. the launcher when a
 //!   process died) latches zero (mode `Aborted`);
 //! - **shutdown**: on SIGINT/SIGTERM a final zero command before exiting.
+//!
+//! With `record_path` set (`lodestar bench`), it also keeps the hop stamps of every command that
+//! derives from a scan, plus its receipt stamp, in a preallocated table (no allocation per
+//! sample), and writes them as JSON at the end.
 
 use lodestar_msgs::{
     CommandMode, MissionCommand, MissionCommandKind, NodeRole, VelocityCommand, topics,
@@ -27,6 +31,16 @@ pub struct RawConfig {
     /// No command for this many control periods → zero.
     #[serde(default = "default_watchdog")]
     pub watchdog_periods: f64,
+    /// Record the hop stamps of every scan-derived command and write them here at the end.
+    #[serde(default)]
+    pub record_path: Option<String>,
+    /// How many commands to record at most (preallocated).
+    #[serde(default = "default_capacity")]
+    pub record_capacity: usize,
+}
+
+fn default_capacity() -> usize {
+    1 << 20
 }
 
 fn default_watchdog() -> f64 {
@@ -38,6 +52,10 @@ fn default_watchdog() -> f64 {
 pub struct Config {
     /// Staleness limit, seconds.
     pub watchdog_s: f64,
+    /// Where to write the hop-stamp recording (`lodestar bench`).
+    pub record_path: Option<String>,
+    /// Recording capacity, commands.
+    pub record_capacity: usize,
 }
 
 impl ServiceConfig for Config {
@@ -47,7 +65,63 @@ impl ServiceConfig for Config {
         Ok(Config {
             watchdog_s: positive("watchdog_periods", raw.watchdog_periods)?
                 * env.mission.control_period_s(),
+            record_path: raw.record_path,
+            record_capacity: raw.record_capacity,
         })
+    }
+}
+
+/// One recorded command: receipt stamp, then the hop stamps (scan first), ns.
+pub type Record = [u64; 1 + lodestar_msgs::MAX_HOPS];
+
+/// The hop stamps of received commands (preallocated; full = later ones are not kept).
+#[derive(Debug, Default)]
+pub struct Recorder {
+    records: Vec<Record>,
+    hops: usize,
+    roles: Vec<String>,
+}
+
+impl Recorder {
+    /// Room for `capacity` commands.
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            records: Vec::with_capacity(capacity),
+            hops: 0,
+            roles: Vec::new(),
+        }
+    }
+
+    /// Keeps `cmd`'s stamps if it derives from a scan (and there is room; no allocation).
+    pub fn record(&mut self, cmd: &VelocityCommand, receipt_ns: u64) {
+        let hops = cmd.header.hops();
+        if hops.first().and_then(|h| h.role().ok()) != Some(NodeRole::Scan)
+            || self.records.len() == self.records.capacity()
+        {
+            return;
+        }
+        if self.roles.is_empty() {
+            self.hops = hops.len();
+            self.roles = hops
+                .iter()
+                .map(|h| h.role().map_or_else(|_| "?".into(), |r| format!("{r:?}")))
+                .collect();
+        }
+        if hops.len() != self.hops {
+            return;
+        }
+        let mut r: Record = [0; 1 + lodestar_msgs::MAX_HOPS];
+        r[0] = receipt_ns;
+        for (d, h) in r[1..].iter_mut().zip(hops) {
+            *d = h.stamp_ns;
+        }
+        self.records.push(r);
+    }
+
+    /// `{"roles": [..], "records": [[receipt, hop0, ..], ..]}`.
+    pub fn to_json(&self) -> String {
+        let recs: Vec<&[u64]> = self.records.iter().map(|r| &r[..1 + self.hops]).collect();
+        serde_json::json!({"roles": self.roles, "records": recs}).to_string()
     }
 }
 
@@ -116,6 +190,11 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let g_op = ws
         .attach_notification(operator.listener())
         .map_err(attach_err)?;
+    let mut recorder = Recorder::new(if cfg.record_path.is_some() {
+        cfg.record_capacity
+    } else {
+        0
+    });
     ctx.ready()?;
     let mut state = State::default();
     let clock = &ctx.clock;
@@ -149,6 +228,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         } else if id.has_event_from(&g_cmd) {
             commands.drain_events()?;
             while let Some(c) = commands.receive()? {
+                recorder.record(&c, lodestar_msgs::monotonic_now_ns());
                 ctx.clock.observe(c.header.source_stamp_ns);
                 let now = clock.now_ns();
                 send(
@@ -171,6 +251,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         Output::Zero(CommandMode::Stopped),
     )?;
     tracing::info!("stopped: zero velocity sent");
+    if let Some(p) = &cfg.record_path {
+        std::fs::write(p, recorder.to_json())
+            .map_err(|e| NodeError::Env(format!("cannot write {p}: {e}")))?;
+    }
     Ok(exit)
 }
 

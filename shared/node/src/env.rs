@@ -11,6 +11,8 @@
 
 use crate::domain::Domain;
 use crate::error::NodeError;
+use lodestar_algo::control::{Limits, ReferenceProfile, TRAPEZOID_SPEED_FRACTION};
+use lodestar_algo::mission::ReplanPolicy;
 use serde::{Deserialize, Serialize};
 
 /// The environment variable that carries the [`NodeEnv`] JSON.
@@ -38,6 +40,48 @@ pub struct MissionSettings {
     /// The control cycle (scan → command) runs every this many simulator ticks.
     #[serde(default = "default_control_divisor")]
     pub control_divisor: u32,
+    /// The references' velocity profile, shared by the supervisor (plan, references, time
+    /// limit) and the controller (references, feedforward) so that they cannot disagree:
+    /// `reference = { profile = "trapezoid" }` (issue 8 §1). Default: the paper's cosine.
+    #[serde(default)]
+    pub reference: ReferenceSettings,
+    /// Replanning when a plan ends outside tolerance by the robot's own estimate (issue 8 §3):
+    /// `replan = { max_attempts = 2 }` (also `position_tol_m`, `yaw_tol_rad`). Default off.
+    #[serde(default)]
+    pub replan: ReplanPolicy,
+}
+
+/// The graph-wide settings of the references (`[mission] reference = {...}`): every field
+/// optional; what is not given keeps the robot's limits ([`Limits::default`], the P3-DX).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceSettings {
+    /// `cosine` (default, the paper's) or `trapezoid` (acceleration-limited).
+    pub profile: ReferenceProfile,
+    /// Wheel acceleration bound of the trapezoid, m/s² (default: the robot's, 0.3).
+    pub wheel_accel_max_m_s2: Option<f64>,
+    /// The references cruise (trapezoid) or peak (cosine) at this fraction of the wheel-speed
+    /// bound, in (0, 1]; default 1 for the cosine and [`TRAPEZOID_SPEED_FRACTION`] (0.9) for the
+    /// trapezoid.
+    pub reference_speed_fraction: Option<f64>,
+}
+
+impl ReferenceSettings {
+    /// `limits` with this profile, acceleration bound and speed fraction.
+    pub fn apply(&self, limits: Limits) -> Limits {
+        let f = self.reference_speed_fraction.unwrap_or(match self.profile {
+            ReferenceProfile::Cosine => 1.0,
+            ReferenceProfile::Trapezoid => TRAPEZOID_SPEED_FRACTION,
+        });
+        Limits {
+            profile: self.profile,
+            reference_speed_fraction: f,
+            wheel_accel_max_m_s2: self
+                .wheel_accel_max_m_s2
+                .unwrap_or(limits.wheel_accel_max_m_s2),
+            ..limits
+        }
+    }
 }
 
 fn default_sim_rate() -> f64 {
@@ -78,6 +122,15 @@ impl MissionSettings {
         if self.control_divisor == 0 {
             return Err("mission.control_divisor`: must be >= 1".into());
         }
+        if let Err(e) = self.reference.apply(Limits::default()).validate() {
+            return Err(format!("mission.reference`: {e}"));
+        }
+        if self.replan.validate().is_err() {
+            return Err(
+                "mission.replan`: position_tol_m and yaw_tol_rad must be finite numbers >= 0"
+                    .into(),
+            );
+        }
         if !self
             .goal
             .iter()
@@ -98,6 +151,8 @@ impl Default for MissionSettings {
             seed: 0,
             sim_rate_hz: default_sim_rate(),
             control_divisor: default_control_divisor(),
+            reference: ReferenceSettings::default(),
+            replan: ReplanPolicy::default(),
         }
     }
 }
@@ -200,6 +255,36 @@ mod tests {
         env.params = serde_json::json!({"watchdog_periods": 3});
         let back = NodeEnv::from_json(&env.to_json()).unwrap();
         assert_eq!(back, env);
+    }
+
+    #[test]
+    fn mission_reference_and_replan_parse_and_validate() {
+        let m: MissionSettings = serde_json::from_value(serde_json::json!({
+            "goal": [1.0, 0.0, 0.0], "landmark": [2.0, 1.0],
+            "reference": {"profile": "trapezoid"},
+            "replan": {"max_attempts": 2}
+        }))
+        .unwrap();
+        m.validate().unwrap();
+        let l = m.reference.apply(Limits::default());
+        assert_eq!(l.profile, ReferenceProfile::Trapezoid);
+        assert_eq!(l.reference_speed_fraction, TRAPEZOID_SPEED_FRACTION);
+        assert_eq!(m.replan.max_attempts, 2);
+        let d = MissionSettings::default();
+        assert_eq!(d.reference.apply(Limits::default()), Limits::default());
+        assert!(!d.replan.enabled());
+        let mut bad = m;
+        bad.reference.reference_speed_fraction = Some(1.5);
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .starts_with("mission.reference`")
+        );
+        let bad: Result<MissionSettings, _> = serde_json::from_value(serde_json::json!({
+            "goal": [1.0, 0.0, 0.0], "landmark": [2.0, 1.0],
+            "reference": {"profile": "sine"}
+        }));
+        assert!(bad.is_err());
     }
 
     #[test]

@@ -35,7 +35,7 @@ pub use clock::{Clock, MonotonicClock, SimClock};
 pub use config::{ConfigError, ServiceConfig};
 pub use ctx::Ctx;
 pub use domain::Domain;
-pub use env::{MissionSettings, NodeEnv};
+pub use env::{MissionSettings, NodeEnv, ReferenceSettings};
 pub use error::NodeError;
 pub use port::{Bell, Doorbell, Inbox, Outbox, Stamp};
 pub use service::{check_params, service_main};

@@ -1,6 +1,7 @@
 //! The few operating-system calls the launcher needs that std does not offer: blocking and
 //! waiting for termination signals, sending a signal to a pid, and asking the kernel to signal a
-//! child when the launcher dies. This module holds the crate's only `unsafe` code.
+//! child when the launcher dies, CPU affinity, an absolute-deadline sleep for paced sources, and
+//! the CPU time of a child. This module holds the crate's only `unsafe` code.
 #![allow(unsafe_code)]
 
 use std::process::Command;
@@ -107,6 +108,69 @@ pub const SIGINT: i32 = libc::SIGINT;
 pub const SIGTERM: i32 = libc::SIGTERM;
 /// SIGKILL.
 pub const SIGKILL: i32 = libc::SIGKILL;
+
+/// Restricts process (thread) `pid` to the CPUs `cpus` (`sched_setaffinity`); `pid` 0 is the
+/// calling thread. Threads the process creates afterwards inherit the mask. An empty list is a
+/// no-op.
+pub fn set_affinity(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
+    if cpus.is_empty() {
+        return Ok(());
+    }
+    let pid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: CPU_ZERO/CPU_SET only write into the zero-initialised set we own; CPU_SET ignores
+    // nothing out of range because every index is checked against CPU_SETSIZE first.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus {
+        if c >= libc::CPU_SETSIZE as usize {
+            return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+        }
+        // SAFETY: `c` < CPU_SETSIZE (checked above) and `set` is a valid cpu_set_t.
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    // SAFETY: `set` is a valid cpu_set_t of the size passed.
+    let rc = unsafe { libc::sched_setaffinity(pid, size_of::<libc::cpu_set_t>(), &set) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (an absolute deadline: pacing does not
+/// drift); returns at once for a deadline in the past, early (`false`) if a signal arrived.
+/// For paced sources only (the bench scan source): the data path never sleeps.
+pub fn sleep_until_ns(deadline_ns: u64) -> bool {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: `ts` is a live timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
+    let rc = unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    };
+    rc != libc::EINTR
+}
+
+/// User + system CPU time of process `pid` so far, nanoseconds (`/proc/PID/stat`, clock-tick
+/// resolution); `None` if it is gone.
+pub fn cpu_time_ns(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may hold spaces, so split after its ')').
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of stat(5): indices 11 and 12 after the name.
+    let ticks: u64 = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    // SAFETY: sysconf takes a plain integer and has no memory effects.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    let hz = if hz > 0 { hz as u64 } else { 100 };
+    Some(ticks * (1_000_000_000 / hz))
+}
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,272 @@
+//! Issue 6 §3: the data path is allocation-free in steady state.
+//!
+//! A counting global allocator (counting only on the measuring thread, so the test harness's
+//! own threads do not interfere) runs the data-path step loop of the graph — the bench scan
+//! source's copy, `lodestar-landmarks` (scan → algo scan, detector + tracker, fill),
+//! `lodestar-orientation` (`step`), `lodestar-controller` (`step`), `lodestar-motor-bridge`
+//! (`step` + the bench recorder) — with every sample published, notified, woken (`try_wait`)
+//! and received through iceoryx2 `local` services of the real topics, for N iterations after a
+//! warm-up, and asserts that lodestar's own code allocates nothing there.
+//!
+//! Measured (and asserted exactly, so a change shows): iceoryx2 0.10 itself allocates **one
+//! block per sample sent** — `Publisher::loan_uninit` (also behind `send_copy` and `loan`)
+//! `Rc::new`s the loaned chunk's shared state (`ChunkMutSharedState::new`,
+//! `port/details/chunk_mut_shared_state.rs`); receiving, `notify`, `try_wait` and
+//! `Listener::timed_wait` allocate nothing; a `WaitSet` wake-up
+//! (`wait_and_process_once`) allocates two more blocks (the fired attachments are collected
+//! into fresh `Vec`s). Avoiding them needs iceoryx2 changes (a pooled loan state) or, for the
+//! WaitSet, a single-input consumer waiting on its listener directly.
+
+use iceoryx2::prelude::*;
+use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
+use lodestar_algo::laser::Scan as AlgoScan;
+use lodestar_msgs::{
+    HeadingEstimate, LandmarkObservation, NodeRole, Sample, VelocityCommand, topics,
+};
+use lodestar_node::{NodeEnv, ServiceConfig};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::time::Duration;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn bump() {
+    // `try_with`: the allocator may run while thread locals are being torn down.
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+// SAFETY: every call forwards to `System` unchanged; the counter is a thread-local `Cell` with a
+// const initialiser (no allocation, no reentrancy).
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        bump();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        bump();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        bump();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn allocations(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    COUNTING.with(|on| on.set(true));
+    f();
+    COUNTING.with(|on| on.set(false));
+    COUNT.with(|c| c.get())
+}
+
+fn local_node(test: &str) -> Node<local::Service> {
+    let mut cfg = iceoryx2::config::Config::default();
+    let prefix = format!("lodestar_alloc_{}_{test}_", std::process::id());
+    cfg.global.prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes()).unwrap();
+    NodeBuilder::new()
+        .config(&cfg)
+        .create::<local::Service>()
+        .unwrap()
+}
+
+#[test]
+fn issue_6_data_path_allocates_only_iceoryx2_loans() {
+    let node = local_node("path");
+    let scan_t = topics::SCAN.open(&node).unwrap();
+    let lm_t = topics::LANDMARK.open(&node).unwrap();
+    let hd_t = topics::HEADING.open(&node).unwrap();
+    let cmd_t = topics::COMMAND.open(&node).unwrap();
+    let (scan_p, scan_s) = (scan_t.publisher().unwrap(), scan_t.subscriber().unwrap());
+    let (lm_p, lm_s) = (lm_t.publisher().unwrap(), lm_t.subscriber().unwrap());
+    let (hd_p, hd_s) = (hd_t.publisher().unwrap(), hd_t.subscriber().unwrap());
+    let (cmd_p, cmd_s) = (cmd_t.publisher().unwrap(), cmd_t.subscriber().unwrap());
+
+    let env = NodeEnv::standalone("alloc");
+    let lm_cfg = lodestar_landmarks::Config::from_env(&env).unwrap();
+    let or_cfg = lodestar_orientation::Config::from_env(&env).unwrap();
+    let ct_cfg = lodestar_controller::Config::from_env(&env).unwrap();
+    let mut tracker = Tracker::new(lm_cfg.detector, TrackerConfig::default()).unwrap();
+    let mut algo = AlgoScan::new_boxed();
+    let mut orientation = lodestar_orientation::State::new(&or_cfg);
+    let mut control = lodestar_controller::State::default();
+    let bridge = lodestar_motor_bridge::State::default();
+    let mut recorder = lodestar_motor_bridge::Recorder::new(10_000);
+    let template = lodestar_scan::bench::synthetic_scan(1024, [2.0, 1.0], 0.2);
+    let radius = 0.5 * lm_cfg.detector.landmark_diameter_m;
+    let mut delivered = 0u64;
+
+    let mut iteration = |i: u64| {
+        let now = lodestar_msgs::monotonic_now_ns();
+        // scan (bench source)
+        scan_p
+            .publish_with(|s| {
+                *s = *template;
+                s.header = lodestar_msgs::Header::source(i, NodeRole::Scan, now, now);
+            })
+            .unwrap();
+        // landmarks
+        scan_s.drain_events().unwrap();
+        while let Some(s) = scan_s.receive().unwrap() {
+            s.copy_to_algo(&mut algo);
+            let o = tracker.update(&algo, 0.0, 0.0, 0.001);
+            let h = s.header;
+            lm_p.publish_with(|m| {
+                lodestar_landmarks::fill(&o, h.seq, radius, m);
+                m.header = lodestar_msgs::Header::derive_from(&h, i, NodeRole::Landmarks, now);
+            })
+            .unwrap();
+        }
+        // orientation
+        let mut last_obs = LandmarkObservation::ZEROED;
+        lm_s.drain_events().unwrap();
+        while let Some(obs) = lm_s.receive().unwrap() {
+            last_obs = *obs;
+            let detected = obs.status == u8::from(lodestar_msgs::LandmarkStatus::Detected);
+            let e =
+                lodestar_orientation::step(&mut orientation, detected.then(|| obs.reduced()), 0.0);
+            let h = obs.header;
+            hd_p.publish_with(|m| {
+                m.set_theta(e.theta_rad, e.delta_rad);
+                m.header = lodestar_msgs::Header::derive_from(&h, i, NodeRole::Orientation, now);
+            })
+            .unwrap();
+        }
+        // controller
+        hd_s.drain_events().unwrap();
+        while let Some(h) = hd_s.receive().unwrap() {
+            let h: HeadingEstimate = *h;
+            let c = lodestar_controller::step(&mut control, &ct_cfg, &last_obs, &h, 0.0).unwrap_or(
+                VelocityCommand::zero(h.header, lodestar_msgs::CommandMode::Stopped),
+            );
+            cmd_p
+                .publish_with(|m| {
+                    *m = c;
+                    m.header =
+                        lodestar_msgs::Header::derive_from(&h.header, i, NodeRole::Control, now);
+                })
+                .unwrap();
+        }
+        // motor bridge
+        cmd_s.drain_events().unwrap();
+        while let Some(c) = cmd_s.receive().unwrap() {
+            let _ = lodestar_motor_bridge::step(&bridge, &c);
+            recorder.record(&c, lodestar_msgs::monotonic_now_ns());
+            delivered += 1;
+        }
+    };
+    for i in 0..200 {
+        iteration(i);
+    }
+    let n = allocations(|| {
+        for i in 200..1200 {
+            iteration(i);
+        }
+    });
+    assert_eq!(delivered, 1200, "every scan became a command");
+    // Four samples sent per iteration: iceoryx2's one allocation per loan, nothing of ours.
+    assert_eq!(
+        n,
+        4 * 1000,
+        "{n} allocations in 1000 steady-state iterations of the data path (expected exactly \
+         iceoryx2's one per sent sample: 4000)"
+    );
+}
+
+#[test]
+fn issue_6_listener_and_waitset_allocations_are_as_measured() {
+    let node = local_node("wait");
+    let t = topics::HEADING.open(&node).unwrap();
+    let (p, s) = (t.publisher().unwrap(), t.subscriber().unwrap());
+    let ws = WaitSetBuilder::new().create::<local::Service>().unwrap();
+    let _g = ws
+        .attach_deadline(&s.listener, Duration::from_secs(1))
+        .unwrap();
+    let step = |use_waitset: bool| {
+        p.publish(&HeadingEstimate::ZEROED).unwrap();
+        if use_waitset {
+            ws.wait_and_process_once(|_| CallbackProgression::Continue)
+                .unwrap();
+        } else {
+            s.listener
+                .timed_wait(|_| {}, Duration::from_secs(1))
+                .unwrap();
+        }
+        while s.receive().unwrap().is_some() {}
+    };
+    for _ in 0..100 {
+        step(false);
+        step(true);
+    }
+    let listener = allocations(|| {
+        for _ in 0..1000 {
+            step(false);
+        }
+    });
+    let parts = [
+        allocations(|| {
+            for _ in 0..1000 {
+                p.publisher
+                    .loan_uninit()
+                    .unwrap()
+                    .write_payload(HeadingEstimate::ZEROED)
+                    .send()
+                    .unwrap();
+            }
+        }),
+        allocations(|| {
+            for _ in 0..1000 {
+                p.notify().unwrap();
+            }
+        }),
+        allocations(|| {
+            for _ in 0..1000 {
+                s.drain_events().unwrap();
+            }
+        }),
+        allocations(|| {
+            for _ in 0..1000 {
+                while s.receive().unwrap().is_some() {}
+            }
+        }),
+    ];
+    eprintln!("send/notify/drain/receive per 1000: {parts:?}");
+    let waitset = allocations(|| {
+        for _ in 0..1000 {
+            step(true);
+        }
+    });
+    eprintln!(
+        "allocations per wake-up: listener.timed_wait {}, WaitSet {}",
+        listener as f64 / 1000.0,
+        waitset as f64 / 1000.0
+    );
+    // One per send (iceoryx2's loan), nothing in timed_wait / receive.
+    assert_eq!(listener, 1000, "publish + Listener::timed_wait + receive");
+    // The WaitSet adds two per wake-up (iceoryx2 0.10, measured).
+    assert_eq!(
+        waitset, 3000,
+        "publish + WaitSet::wait_and_process_once + receive"
+    );
+}
