@@ -493,6 +493,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let env = &ctx.env;
     let clock = &ctx.clock;
     let mut publish = |state: &State, a: Actions, up: &Header| -> Result<(), NodeError> {
+        // A controller that subscribed after the plan was published (a restart, or real sensors
+        // streaming before it started) gets the plan from the history with the next reading.
+        plan_out.update_connections()?;
         clock.observe(up.source_stamp_ns);
         let now = clock.now_ns();
         if let Some(p) = a.plan {

@@ -214,6 +214,9 @@ pub enum PublishError {
     /// The sample was sent but the listeners could not be woken.
     #[error("notify failed: {0}")]
     Notify(NotifierNotifyError),
+    /// New subscribers could not be connected.
+    #[error("connecting new subscribers failed")]
+    Connections,
 }
 
 /// Receiving from a topic failed.
@@ -401,6 +404,15 @@ impl<S: Service, T: Sample> TopicPublisher<S, T> {
     /// [`TopicPublisher::notify`]).
     pub fn loan(&self) -> Result<SampleMut<S, T, ()>, PublishError> {
         loan_zeroed(&self.publisher).map_err(PublishError::Loan)
+    }
+
+    /// Connects subscribers that appeared since the last send and hands them the topic's
+    /// history (iceoryx2 otherwise delivers history to a late subscriber only on the next send).
+    pub fn update_connections(&self) -> Result<(), PublishError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.publisher
+            .update_connections()
+            .map_err(|_| PublishError::Connections)
     }
 
     /// Wakes the listeners.

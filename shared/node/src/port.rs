@@ -84,6 +84,13 @@ impl<T: Sample> Outbox<T> {
         self.seq += 1;
         Ok(header)
     }
+
+    /// Hands the topic's history (its last sample, for topics that keep one) to subscribers
+    /// that connected since the last send; without it a late subscriber sees the last plan only
+    /// when the next one is sent.
+    pub fn update_connections(&self) -> Result<(), NodeError> {
+        self.port.update_connections().map_err(|_| NodeError::Send)
+    }
 }
 
 /// The receiving end of a topic: subscriber + listener.
