@@ -10,7 +10,8 @@ use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
 use lodestar_algo::detector::{DetectorConfig, LossReason, Observation};
 use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_msgs::{
-    LandmarkObservation, LandmarkStatus, LostReason, NodeRole, Scan, VelocityCommand, topics,
+    CommandMode, LandmarkObservation, LandmarkStatus, LostReason, NodeRole, Scan, VelocityCommand,
+    topics,
 };
 use lodestar_node::config::{ConfigError, ServiceConfig, positive};
 use lodestar_node::{
@@ -25,6 +26,14 @@ pub struct RawConfig {
     /// The landmark's diameter, metres.
     #[serde(default = "default_diameter")]
     pub landmark_diameter_m: f64,
+    /// Bring each detection from its beams' measurement time to the scan's stamp with the
+    /// commanded motion (the tracker's de-skew; default true).
+    #[serde(default = "default_deskew")]
+    pub deskew: bool,
+}
+
+fn default_deskew() -> bool {
+    true
 }
 
 fn default_diameter() -> f64 {
@@ -36,6 +45,8 @@ fn default_diameter() -> f64 {
 pub struct Config {
     /// The detector's settings.
     pub detector: DetectorConfig,
+    /// The tracker's settings.
+    pub tracker: TrackerConfig,
 }
 
 impl ServiceConfig for Config {
@@ -43,6 +54,10 @@ impl ServiceConfig for Config {
 
     fn validate(raw: RawConfig, _env: &NodeEnv) -> Result<Self, ConfigError> {
         Ok(Config {
+            tracker: TrackerConfig {
+                deskew: raw.deskew,
+                ..TrackerConfig::default()
+            },
             detector: DetectorConfig::new(positive(
                 "landmark_diameter_m",
                 raw.landmark_diameter_m,
@@ -87,34 +102,57 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut out: Outbox<LandmarkObservation> =
         ctx.publish(&topics::LANDMARK, NodeRole::Landmarks)?;
     let ws = ctx.waitset()?;
-    let g = ws
+    let _g = ws
         .attach_notification(scans.listener())
         .map_err(|e| NodeError::setup("waitset attachment", e))?;
-    let mut tracker = Tracker::new(cfg.detector, TrackerConfig::default())
-        .map_err(|e| NodeError::Env(e.to_string()))?;
+    // Lockstep only: a command may reach this process after the simulator has already stepped on
+    // it (the controller's send is not atomic across subscribers), so a scan waits until the
+    // command derived from the previous scan is here; the commands wake the loop for that.
+    let _g_cmd = if ctx.env.lockstep {
+        Some(
+            ws.attach_notification(commands.listener())
+                .map_err(|e| NodeError::setup("waitset attachment", e))?,
+        )
+    } else {
+        None
+    };
+    let mut tracker =
+        Tracker::new(cfg.detector, cfg.tracker).map_err(|e| NodeError::Env(e.to_string()))?;
     let mut algo = AlgoScan::new_boxed();
     let radius = 0.5 * cfg.detector.landmark_diameter_m;
     let mut last_stamp: Option<u64> = None;
     let mut motion = (0.0, 0.0);
+    let mut motion_stamp: Option<u64> = None;
+    let lockstep = ctx.env.lockstep;
     ctx.ready()?;
-    waitloop::run(&ctx.node, &ws, &shutdown, |id| {
-        if id.has_event_from(&g) {
-            commands.drain_events()?;
-            while let Some(c) = commands.receive()? {
-                motion = (c.v_m_s, c.omega_rad_s);
+    waitloop::run(&ctx.node, &ws, &shutdown, |_id| {
+        commands.drain_events()?;
+        while let Some(c) = commands.receive()? {
+            // Lockstep: the simulator ignores the controller's watchdog zeros (wall-clock
+            // timing), so must the motion the tracker predicts and de-skews with.
+            if lockstep && c.mode() == Ok(CommandMode::Stale) {
+                continue;
             }
-            scans.drain_events()?;
-            while let Some(s) = scans.receive()? {
-                let stamp = s.header.source_stamp_ns;
-                let dt = last_stamp.map_or(0.0, |l| stamp.saturating_sub(l) as f64 * 1e-9);
-                last_stamp = Some(stamp);
-                s.copy_to_algo(&mut algo);
-                let o = tracker.update(&algo, motion.0, motion.1, dt);
-                ctx.clock.observe(stamp);
-                let seq = s.header.seq;
-                out.send(Stamp::Derived(&s.header), ctx.clock.now_ns(), |m| {
-                    fill(&o, seq, radius, m)
-                })?;
+            motion = (c.v_m_s, c.omega_rad_s);
+            motion_stamp = Some(c.header.source_stamp_ns);
+        }
+        scans.drain_events()?;
+        if lockstep && last_stamp.is_some() && motion_stamp != last_stamp {
+            return Ok(Flow::Continue); // the scan stays queued until its command is here
+        }
+        while let Some(s) = scans.receive()? {
+            let stamp = s.header.source_stamp_ns;
+            let dt = last_stamp.map_or(0.0, |l| stamp.saturating_sub(l) as f64 * 1e-9);
+            last_stamp = Some(stamp);
+            s.copy_to_algo(&mut algo);
+            let o = tracker.update(&algo, motion.0, motion.1, dt);
+            ctx.clock.observe(stamp);
+            let seq = s.header.seq;
+            out.send(Stamp::Derived(&s.header), ctx.clock.now_ns(), |m| {
+                fill(&o, seq, radius, m)
+            })?;
+            if lockstep {
+                break; // one scan per command
             }
         }
         Ok(Flow::Continue)

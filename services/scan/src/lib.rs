@@ -8,6 +8,11 @@
 //!
 //! The world: the mission's landmark (a cylinder of `landmark_diameter_m`) and optional
 //! distractor cylinders `[x, y, diameter]` (REP-103 start frame).
+//!
+//! `mode = "bench"`: the paced synthetic source of `lodestar bench` instead; `mode = "recorder"`:
+//! an extra scan subscriber of its fan-out runs (see [`bench`]).
+
+pub mod bench;
 
 use lodestar_algo::geometry::Pose;
 use lodestar_algo::laser::urg::Motion;
@@ -40,9 +45,40 @@ pub struct RawConfig {
     #[serde(default)]
     pub distractors: Vec<[f64; 3]>,
     /// Simulate the motion during a sweep (default true): a sweep takes 1/scan_rate, and the
-    /// points are in the robot frame at its first step, as an acquisition without de-skew sees.
+    /// points are in the robot frame at its first step, as an acquisition without de-skew sees;
+    /// the beams carry their measurement times (SCIP2 §6) for the tracker's de-skew. False: an
+    /// instantaneous sweep, every beam at the stamp.
     #[serde(default = "default_true")]
     pub motion_skew: bool,
+    /// `"sim"` (default: ray casting at the simulator's pose), `"bench"` (paced synthetic
+    /// sweeps) or `"recorder"` (an extra scan subscriber that records stamps), see [`bench`].
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    /// Bench mode: sweeps per second (0 = back to back).
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Bench mode: beams per sweep (1..=2048).
+    #[serde(default = "default_beams")]
+    pub beams: usize,
+    /// Bench mode: where to write the sent stamps at the end.
+    #[serde(default)]
+    pub record_path: Option<String>,
+    /// Bench mode: how many stamps to keep (preallocated).
+    #[serde(default = "default_capacity")]
+    pub record_capacity: usize,
+}
+
+fn default_mode() -> String {
+    "sim".into()
+}
+fn default_rate() -> f64 {
+    1000.0
+}
+fn default_beams() -> usize {
+    1024
+}
+fn default_capacity() -> usize {
+    1 << 20
 }
 
 fn default_diameter() -> f64 {
@@ -66,6 +102,10 @@ pub struct Config {
     pub seed: u64,
     /// Simulate the motion during a sweep.
     pub motion_skew: bool,
+    /// The bench source instead of the simulation (`mode = "bench"`).
+    pub bench: Option<bench::BenchSource>,
+    /// A scan recorder instead (`mode = "recorder"`): `(record_path, capacity)`.
+    pub recorder: Option<(Option<String>, usize)>,
 }
 
 impl ServiceConfig for Config {
@@ -100,11 +140,43 @@ impl ServiceConfig for Config {
             dropout_probability: raw.dropout_probability,
             ..UrgConfig::default()
         };
+        let recorder =
+            (raw.mode == "recorder").then(|| (raw.record_path.clone(), raw.record_capacity));
+        let bench = match raw.mode.as_str() {
+            "sim" | "recorder" => None,
+            "bench" => {
+                if !(raw.rate_hz.is_finite() && raw.rate_hz >= 0.0) {
+                    return Err(ConfigError::invalid(
+                        "rate_hz",
+                        "must be >= 0 (0 = saturation)",
+                    ));
+                }
+                if !(1..=lodestar_msgs::scan::SCAN_MAX_BEAMS).contains(&raw.beams) {
+                    return Err(ConfigError::invalid("beams", "must be in 1..=2048"));
+                }
+                Some(bench::BenchSource {
+                    rate_hz: raw.rate_hz,
+                    beams: raw.beams,
+                    record_path: raw.record_path.clone(),
+                    record_capacity: raw.record_capacity,
+                    landmark: l,
+                    diameter_m: d,
+                })
+            }
+            _ => {
+                return Err(ConfigError::invalid(
+                    "mode",
+                    "must be \"sim\", \"bench\" or \"recorder\"",
+                ));
+            }
+        };
         Ok(Config {
             scene,
             urg,
             seed: env.mission.seed,
             motion_skew: raw.motion_skew,
+            bench,
+            recorder,
         })
     }
 }
@@ -115,6 +187,7 @@ pub struct State {
     scene: Scene,
     rng: ChaCha8Rng,
     scan: Box<AlgoScan>,
+    motion_skew: bool,
 }
 
 impl State {
@@ -129,6 +202,7 @@ impl State {
             scene: cfg.scene.clone(),
             rng,
             scan: AlgoScan::new_boxed(),
+            motion_skew: cfg.motion_skew,
         })
     }
 
@@ -143,12 +217,22 @@ impl State {
             stamp_s,
             &mut self.scan,
         );
+        if !self.motion_skew {
+            // Simulated as instantaneous: every beam at the stamp (nothing to de-skew).
+            self.scan.clear_beam_timing();
+        }
         &self.scan
     }
 }
 
 /// Runs the scan acquisition until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
+    if let Some(b) = cfg.bench {
+        return bench::run(ctx, b);
+    }
+    if let Some((path, capacity)) = cfg.recorder {
+        return bench::record(ctx, path, capacity, shutdown);
+    }
     let truth: Inbox<GroundTruth> = ctx.subscribe(&topics::GROUND_TRUTH)?;
     let mut out: Outbox<Scan> = ctx.publish(&topics::SCAN, NodeRole::Scan)?;
     let ws = ctx.waitset()?;

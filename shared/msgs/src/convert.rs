@@ -167,6 +167,8 @@ impl Scan {
             dst.range_max_m = s.range_max_m as f32;
             dst.upside_down = u8::from(s.upside_down);
             dst.full_circle = u8::from(s.full_circle);
+            dst.time_offset_s = s.time_offset_s as f32;
+            dst.time_increment_s = s.time_increment_s as f32;
             dst.status = if s.ok {
                 SensorStatus::Ok
             } else {
@@ -207,6 +209,8 @@ impl Scan {
             dst.range_max_m = f64::from(s.range_max_m);
             dst.upside_down = s.upside_down != 0;
             dst.full_circle = s.full_circle != 0;
+            dst.time_offset_s = f64::from(s.time_offset_s);
+            dst.time_increment_s = f64::from(s.time_increment_s);
             dst.ok = s.status == SensorStatus::Ok as u8;
         }
     }
@@ -507,6 +511,8 @@ mod tests {
                 range_max_m: 5.6,
                 full_circle: false,
                 ok: k == 0,
+                time_offset_s: 0.0043 + 0.0704 * k as f64,
+                time_increment_s: 9.765625e-5 * (1.0 - 2.0 * k as f64),
             };
         }
         let mut m = Box::new(Scan::ZEROED);
@@ -544,6 +550,8 @@ mod tests {
             assert!((x.mount_yaw_rad - y.mount_yaw_rad).abs() < 1e-6);
             assert!((x.angle_increment_rad - y.angle_increment_rad).abs() < 1e-9);
             assert!((x.range_max_m - y.range_max_m).abs() < 1e-6);
+            assert!((x.time_offset_s - y.time_offset_s).abs() < 1e-8);
+            assert!((x.time_increment_s - y.time_increment_s).abs() < 1e-10);
         }
 
         // A corrupt count on the wire is clamped, never a panic.

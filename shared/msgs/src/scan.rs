@@ -17,7 +17,7 @@ pub const SERIAL_LEN: usize = 16;
 /// Mount pose in the REP-103 body frame: x forward, y left, yaw counter-clockwise from forward.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("lodestar.LaserInfo.v1")]
+#[type_name("lodestar.LaserInfo.v2")]
 pub struct LaserInfo {
     /// `CLOCK_MONOTONIC` (or simulated) time of this sensor's sweep (its first beam), ns.
     pub stamp_ns: u64,
@@ -49,6 +49,13 @@ pub struct LaserInfo {
     pub full_circle: u8,
     /// Zero.
     pub reserved: u8,
+    /// When this block's first beam (`first_beam`) was measured, seconds after the scan's
+    /// `header.source_stamp_ns` (SCIP2 §6: step `s` at `s/(ARES·rate)` after step 0); 0 if
+    /// unknown.
+    pub time_offset_s: f32,
+    /// Time from one beam of the block to the next, seconds (negative when the block stores the
+    /// steps in reverse, upside down); 0 if unknown.
+    pub time_increment_s: f32,
 }
 
 impl LaserInfo {
@@ -69,6 +76,8 @@ impl LaserInfo {
         upside_down: 0,
         full_circle: 0,
         reserved: 0,
+        time_offset_s: 0.0,
+        time_increment_s: 0.0,
     };
 
     /// The sensor's status.
@@ -130,7 +139,7 @@ pub struct ScanFull;
 /// [`TopicPublisher::publish_with`](crate::TopicPublisher::publish_with) and fill it in place.
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("lodestar.Scan.v1")]
+#[type_name("lodestar.Scan.v2")]
 pub struct Scan {
     /// Common header.
     pub header: Header,
@@ -150,15 +159,15 @@ pub struct Scan {
     pub valid: [u8; SCAN_MAX_BEAMS],
 }
 
-const _: () = assert!(size_of::<LaserInfo>() == 64);
+const _: () = assert!(size_of::<LaserInfo>() == 72);
 const _: () = assert!(align_of::<LaserInfo>() == 8);
-const _: () = assert!(size_of::<Scan>() == 18_720);
+const _: () = assert!(size_of::<Scan>() == 18_736);
 const _: () = assert!(align_of::<Scan>() == 8);
 const _: () = assert!(SCAN_MAX_BEAMS <= u32::MAX as usize);
 
 impl_sample!(
     Scan,
-    "lodestar.Scan.v1",
+    "lodestar.Scan.v2",
     Scan {
         header: Header::ZEROED,
         sensor_count: 0,
@@ -261,15 +270,15 @@ mod tests {
 
     #[test]
     fn layout_is_stable() {
-        assert_eq!(size_of::<Scan>(), 18_720);
+        assert_eq!(size_of::<Scan>(), 18_736);
         assert_eq!(offset_of!(Scan, header), 0);
         assert_eq!(offset_of!(Scan, sensor_count), 152);
         assert_eq!(offset_of!(Scan, beam_count), 156);
         assert_eq!(offset_of!(Scan, sensors), 160);
-        assert_eq!(offset_of!(Scan, range_m), 288);
-        assert_eq!(offset_of!(Scan, bearing_rad), 288 + 4 * SCAN_MAX_BEAMS);
-        assert_eq!(offset_of!(Scan, valid), 288 + 8 * SCAN_MAX_BEAMS);
-        assert_eq!(size_of::<LaserInfo>(), 64);
+        assert_eq!(offset_of!(Scan, range_m), 304);
+        assert_eq!(offset_of!(Scan, bearing_rad), 304 + 4 * SCAN_MAX_BEAMS);
+        assert_eq!(offset_of!(Scan, valid), 304 + 8 * SCAN_MAX_BEAMS);
+        assert_eq!(size_of::<LaserInfo>(), 72);
         assert_eq!(offset_of!(LaserInfo, stamp_ns), 0);
         assert_eq!(offset_of!(LaserInfo, first_beam), 12);
         assert_eq!(offset_of!(LaserInfo, mount_yaw_rad), 28);
@@ -277,6 +286,8 @@ mod tests {
         assert_eq!(offset_of!(LaserInfo, serial), 44);
         assert_eq!(offset_of!(LaserInfo, status), 60);
         assert_eq!(offset_of!(LaserInfo, full_circle), 62);
+        assert_eq!(offset_of!(LaserInfo, time_offset_s), 64);
+        assert_eq!(offset_of!(LaserInfo, time_increment_s), 68);
     }
 
     #[test]

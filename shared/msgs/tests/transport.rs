@@ -304,7 +304,7 @@ fn scan_in_place<S: Service>(node: &Node<S>) {
             .payload
             .type_name()
             .to_string(),
-        "lodestar.Scan.v1"
+        "lodestar.Scan.v2"
     );
     let sub = ch.subscriber().unwrap();
     let publ = ch.publisher().unwrap();

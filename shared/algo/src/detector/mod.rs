@@ -191,6 +191,11 @@ pub struct Candidate {
     pub score: f64,
     /// Diagnostics only: why this seed was rejected (`None` for a detection).
     pub rejected: Option<Rejection>,
+    /// When the fitted arc was measured, seconds after the scan's stamp: the mean of its first
+    /// and last beams' times ([`crate::laser::SensorMeta::beam_time_s`]; 0 without beam
+    /// timing). The detector reports `centre` as seen then; the [`Tracker`] brings it to the
+    /// stamp with the commanded motion (the scan's motion skew).
+    pub time_offset_s: f64,
 }
 
 /// Why a seed was not accepted (see [`DetectorConfig::diagnostic`]).
@@ -401,6 +406,8 @@ struct Side {
     edge: Edge,
     /// Extreme member point (local frame).
     end: (f64, f64),
+    /// Its beam index.
+    end_index: usize,
 }
 
 /// The cylinder landmark detector (no tracking: every scan on its own).
@@ -696,6 +703,7 @@ impl Detector {
         let mut sides = [Side {
             edge: Edge::Open,
             end: p0,
+            end_index: seed,
         }; 2];
         let mut visited = 0usize;
         for (s, forward) in [(0usize, false), (1usize, true)] {
@@ -774,6 +782,7 @@ impl Detector {
                 }
                 self.points.push(p);
                 sides[s].end = p;
+                sides[s].end_index = j;
                 last_r = rj;
                 missing = 0;
             }
@@ -931,6 +940,9 @@ impl Detector {
             cand.naive = to_reduced(k * px, k * py);
         }
         cand.span_m = norm(lo.end.0 - hi.end.0, lo.end.1 - hi.end.1);
+        if let Some(m) = scan.sensors().get(b.sensor) {
+            cand.time_offset_s = 0.5 * (m.beam_time_s(lo.end_index) + m.beam_time_s(hi.end_index));
+        }
         cand.line_rms_m = line_rms(&self.points);
         cand.score = z_rms;
         if !(d.is_finite() && d > r) {

@@ -7,6 +7,13 @@
 //!   (an exact arc, [`crate::geometry::integrate`]); the landmark moves rigidly in the robot
 //!   frame: `p' = world_to_reduced(integrate(q0, v, ω, dt), p)` with the previous robot frame as
 //!   the world (at `q0 = Pose::START` the reduced space *is* the world frame).
+//! - **Motion skew**: a sweep takes 100 ms, and the landmark's beams are measured
+//!   [`Candidate::time_offset_s`] after the scan's stamp (4–71 ms on a URG-04LX, SCIP2 §6), while
+//!   the robot turns at up to 2.8 rad/s: seen then, the centre is off by `ω·δ·ρ` (up to ~25 cm
+//!   at 1.8 m). With [`TrackerConfig::deskew`] (default) every candidate is brought back to the
+//!   stamp with the same commanded motion, held over the sweep (the command in force while it
+//!   was measured): `c(stamp) = propagate(c, v, ω, −δ)`. Tracks, gates and the reported centre
+//!   are then all at the scan's stamp, the time the rest of the pipeline gives the reading.
 //! - **Gate**: a disc around the prediction of radius
 //!   `gate_m + gate_per_m·|v·dt| + gate_per_rad·|ω·dt|·ρ + gate_growth_m·lost_scans`, capped at
 //!   `gate_max_m`. The nearest candidate inside is the detection.
@@ -38,6 +45,9 @@ pub struct TrackerConfig {
     pub gate_max_m: f64,
     /// Lost scans after which the track is dropped.
     pub max_coast: usize,
+    /// Bring every candidate from its measurement time to the scan's stamp with the commanded
+    /// motion (see "Motion skew" in the module docs; default true).
+    pub deskew: bool,
 }
 
 impl Default for TrackerConfig {
@@ -49,6 +59,7 @@ impl Default for TrackerConfig {
             gate_growth_m: 0.03,
             gate_max_m: 0.5,
             max_coast: 50,
+            deskew: true,
         }
     }
 }
@@ -118,23 +129,36 @@ impl Tracker {
     }
 
     /// Processes one scan taken after the robot moved with the commanded `(v, ω)` for `dt`
-    /// since the previous one.
+    /// since the previous one (and still moves so during the sweep). The observation's centre is
+    /// at the scan's stamp (see "Motion skew" in the module docs).
     pub fn update(&mut self, scan: &Scan, v_m_s: f64, omega_rad_s: f64, dt_s: f64) -> Observation {
         let predicted = self.track.map(|p| propagate(p, v_m_s, omega_rad_s, dt_s));
         let rr = 0.5 * self.det.config().landmark_diameter_m;
+        let deskew = self.cfg.deskew;
+        let at_stamp = |c: &Candidate| -> Candidate {
+            let d = c.time_offset_s;
+            if !deskew || d == 0.0 || !d.is_finite() {
+                return *c;
+            }
+            Candidate {
+                centre: propagate(c.centre, v_m_s, omega_rad_s, -d),
+                naive: propagate(c.naive, v_m_s, omega_rad_s, -d),
+                ..*c
+            }
+        };
         let cands: &[Candidate] = match self.det.find_candidates(scan) {
             Ok(c) => c,
             Err(reason) => return self.lose(reason, predicted),
         };
         let Some(p) = predicted else {
             // Acquisition: the best candidate anywhere.
-            return match cands.first() {
+            return match cands.first().map(at_stamp) {
                 Some(c) => {
                     self.track = Some(c.centre);
                     self.lost_scans = 0;
                     Observation {
                         lost: None,
-                        candidate: *c,
+                        candidate: c,
                         predicted: None,
                     }
                 }
@@ -149,11 +173,11 @@ impl Tracker {
             .min(self.cfg.gate_max_m);
         let nearest = cands
             .iter()
+            .map(at_stamp)
             .map(|c| ((c.centre.x_m - p.x_m).hypot(c.centre.y_m - p.y_m), c))
             .filter(|(d, _)| *d <= gate)
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, c)) = nearest {
-            let c = *c;
             self.track = Some(c.centre);
             self.lost_scans = 0;
             return Observation {

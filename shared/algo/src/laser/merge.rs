@@ -4,6 +4,14 @@
 //! `θ_robot = ±θ_sensor + ψ`, `p = (x_m, y_m) + r·(cos θ_robot, sin θ_robot)`, then range and
 //! bearing of `p` from the robot's centre. Sensors are stored block by block, each in increasing
 //! bearing (an upside-down sensor's steps are reversed); the overlap sectors are kept.
+//!
+//! # Beam timing
+//! Every block carries when its beams were measured ([`SensorMeta::time_offset_s`],
+//! [`SensorMeta::time_increment_s`]), with the one convention of [`urg::step_time_s`]: step `s`
+//! is measured `s/(ARES·rate)` after the sensor's step 0. [`Merger::merge`] takes every sensor's
+//! step 0 at the scan's stamp (the simulation's synchronised sensors); [`Merger::merge_timed`]
+//! takes each sensor's own step-0 time and rate (real units, independent clocks). Consumers
+//! (the tracker) use it to bring what they see to the stamp's time while the robot moves.
 
 use super::scene::Scene;
 use super::urg::{self, DMAX_MM, DMIN_MM, Motion, UrgConfig, simulate_sweep};
@@ -37,12 +45,24 @@ struct Block {
     raw_index: Vec<usize>,
     /// Bearing of an invalid beam (its ray at 1 m seen from the centre), output order.
     invalid_bearing: Vec<f32>,
+    /// Step of the raw sweep's first value.
+    first_step: u32,
+}
+
+/// When one sensor's sweep was measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepTiming {
+    /// Time of the sensor's step 0, seconds, on the clock of the scan's stamp.
+    pub step0_s: f64,
+    /// Sweeps per second (10 Hz for a URG-04LX at 600 rpm).
+    pub scan_rate_hz: f64,
 }
 
 /// Merges raw sweeps of up to [`MAX_SENSORS`] URG-04LX into a [`Scan`]; no allocation per scan.
 #[derive(Debug, Clone)]
 pub struct Merger {
     blocks: Vec<Block>,
+    scan_rate_hz: f64,
 }
 
 impl Merger {
@@ -81,10 +101,23 @@ impl Merger {
                     dir,
                     raw_index: order,
                     invalid_bearing,
+                    first_step,
                 }
             })
             .collect();
-        Ok(Self { blocks })
+        Ok(Self {
+            blocks,
+            scan_rate_hz: UrgConfig::default().scan_rate_hz,
+        })
+    }
+
+    /// The same merger for sensors sweeping at `scan_rate_hz` (default 10 Hz; a finite value
+    /// > 0, else the default is kept), used by [`Merger::merge`] for the beam timing.
+    pub fn with_scan_rate_hz(mut self, scan_rate_hz: f64) -> Self {
+        if scan_rate_hz.is_finite() && scan_rate_hz > 0.0 {
+            self.scan_rate_hz = scan_rate_hz;
+        }
+        self
     }
 
     /// Number of sensors.
@@ -100,7 +133,21 @@ impl Merger {
     /// Merges one raw sweep per sensor (`raw[k]` = sensor `k`'s values of steps
     /// `first_step..=last_step`, mm or error codes; `None` = the sensor delivered nothing, its
     /// beams are stored invalid) into `out`. Values outside `DMIN..=DMAX` are invalid beams.
+    /// Every sensor's step 0 is at `stamp_s` (synchronised sensors) at the merger's rate.
     pub fn merge(&self, raw: &[Option<&[u16]>], stamp_s: f64, out: &mut Scan) {
+        self.merge_timed(raw, &[], stamp_s, out);
+    }
+
+    /// [`Merger::merge`] with each sensor's own timing: `timing[k]` for sensor `k` (missing
+    /// entries: step 0 at `stamp_s`, the merger's rate). The blocks' beam times are relative to
+    /// `stamp_s` (normally the earliest step 0).
+    pub fn merge_timed(
+        &self,
+        raw: &[Option<&[u16]>],
+        timing: &[SweepTiming],
+        stamp_s: f64,
+        out: &mut Scan,
+    ) {
         out.beam_count = 0;
         out.sensor_count = self.blocks.len();
         out.stamp_s = stamp_s;
@@ -140,7 +187,22 @@ impl Merger {
                 range_max_m: f64::from(DMAX_MM) * 1e-3,
                 full_circle: false,
                 ok: sweep.is_some(),
+                time_offset_s: 0.0,
+                time_increment_s: 0.0,
             };
+            let t = timing.get(k).copied().unwrap_or(SweepTiming {
+                step0_s: stamp_s,
+                scan_rate_hz: self.scan_rate_hz,
+            });
+            if t.step0_s.is_finite() && t.scan_rate_hz.is_finite() && t.scan_rate_hz > 0.0 {
+                let first_raw = b.raw_index.first().copied().unwrap_or(0) as u32;
+                let step_s = urg::step_time_s(1, t.scan_rate_hz);
+                let m = &mut out.sensors[k];
+                m.time_offset_s = t.step0_s - stamp_s
+                    + urg::step_time_s(b.first_step + first_raw, t.scan_rate_hz);
+                // Output order is step order, or its reverse (upside down).
+                m.time_increment_s = if b.mount.upside_down { -step_s } else { step_s };
+            }
         }
         out.beam_count = i;
     }
@@ -162,7 +224,8 @@ impl LaserRig {
         if !config.is_valid() {
             return Err(MergeError::BadConfig);
         }
-        let merger = Merger::new(mounts, config.first_step, config.last_step)?;
+        let merger = Merger::new(mounts, config.first_step, config.last_step)?
+            .with_scan_rate_hz(config.scan_rate_hz);
         Ok(Self {
             mounts: mounts.to_vec(),
             config,
@@ -267,6 +330,45 @@ mod tests {
             let red = Reduced::from_rep103(Rep103Point::new(truth.x_m, truth.y_m));
             assert!((red.x_m.hypot(red.y_m) - 2.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn beams_carry_the_urg_step_times() {
+        // SCIP2 §6 at 10 Hz: step s at s·97.65625 µs after step 0; the first stored beam of a
+        // normal block is step 44 (4.3 ms), of an upside-down block step 725 (stored reversed).
+        let p = RobotProfile::p3dx();
+        let mut mounts = p.lasers.clone();
+        mounts[1].upside_down = true;
+        let m = Merger::new(&mounts, urg::AMIN, urg::AMAX).unwrap();
+        let raw = [1000u16; urg::STEPS];
+        let mut scan = Scan::new_boxed();
+        m.merge(&[Some(&raw), Some(&raw)], 2.0, &mut scan);
+        let step = urg::step_time_s(1, 10.0);
+        let (a, b) = (scan.sensors[0], scan.sensors[1]);
+        assert!((a.time_offset_s - urg::step_time_s(urg::AMIN, 10.0)).abs() < 1e-12);
+        assert!((a.time_increment_s - step).abs() < 1e-15);
+        assert!((a.beam_time_s(a.first_beam + 340) - urg::step_time_s(384, 10.0)).abs() < 1e-12);
+        assert!((b.time_offset_s - urg::step_time_s(urg::AMAX, 10.0)).abs() < 1e-12);
+        assert!((b.time_increment_s + step).abs() < 1e-15);
+        let last = b.first_beam + b.beam_count - 1;
+        assert!((b.beam_time_s(last) - urg::step_time_s(urg::AMIN, 10.0)).abs() < 1e-12);
+        // Each sensor's own step 0 and rate (independent units): relative to the stamp.
+        let timing = [
+            SweepTiming {
+                step0_s: 2.0,
+                scan_rate_hz: 10.0,
+            },
+            SweepTiming {
+                step0_s: 2.03,
+                scan_rate_hz: 5.0,
+            },
+        ];
+        m.merge_timed(&[Some(&raw), Some(&raw)], &timing, 2.0, &mut scan);
+        let b = scan.sensors[1];
+        assert!((b.time_offset_s - (0.03 + urg::step_time_s(urg::AMAX, 5.0))).abs() < 1e-9);
+        assert!((b.time_increment_s + urg::step_time_s(1, 5.0)).abs() < 1e-15);
+        scan.clear_beam_timing();
+        assert_eq!(scan.sensors[1].beam_time_s(last), 0.0);
     }
 
     #[test]

@@ -58,6 +58,22 @@ pub struct SensorMeta {
     pub full_circle: bool,
     /// Whether the sensor delivered this sweep (when false its beams are all invalid).
     pub ok: bool,
+    /// When the block's first beam (`first_beam`) was measured, seconds after the scan's
+    /// [`Scan::stamp_s`] (0 when unknown). See [`SensorMeta::beam_time_s`].
+    pub time_offset_s: f64,
+    /// Time from one stored beam to the next, seconds: `+1/(ARES·rate)` for a URG whose steps are
+    /// stored in measurement order, negative when they are stored in reverse (upside down); 0
+    /// when unknown (every beam is then taken as measured at `time_offset_s`).
+    pub time_increment_s: f64,
+}
+
+impl SensorMeta {
+    /// When beam `i` of the scan (an index in this block) was measured, seconds after the
+    /// scan's stamp: `time_offset_s + (i − first_beam)·time_increment_s` (SCIP2 §6: step `s` of
+    /// a URG is measured `s/(ARES·rate)` after its step 0; [`urg::step_time_s`]).
+    pub fn beam_time_s(&self, i: usize) -> f64 {
+        self.time_offset_s + (i as f64 - self.first_beam as f64) * self.time_increment_s
+    }
 }
 
 /// The merged omnidirectional sweep, as the scan acquisition process publishes it
@@ -145,6 +161,15 @@ impl Scan {
         &self.sensors[..self.sensor_count.min(MAX_SENSORS)]
     }
 
+    /// Marks every beam as measured at the stamp (an instantaneous sweep: a simulation without
+    /// motion skew, or a source without per-beam timing).
+    pub fn clear_beam_timing(&mut self) {
+        for s in &mut self.sensors {
+            s.time_offset_s = 0.0;
+            s.time_increment_s = 0.0;
+        }
+    }
+
     /// Empties the scan (keeps the buffers).
     pub fn clear(&mut self) {
         self.beam_count = 0;
@@ -227,6 +252,9 @@ impl Scan {
             range_max_m,
             full_circle: inc * n as f64 >= 2.0 * std::f64::consts::PI - 0.5 * inc,
             ok: true,
+            // A `LaserScan`-like sweep without timing: every beam at the stamp.
+            time_offset_s: 0.0,
+            time_increment_s: 0.0,
         };
         Ok(())
     }

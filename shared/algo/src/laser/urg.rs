@@ -48,6 +48,15 @@ pub mod codes {
     pub const DROPOUT: [u16; 4] = [NO_RETURN, LOW_INTENSITY, OTHERS, NEIGHBOUR_ERRORS];
 }
 
+/// When step `step` is measured, seconds after step 0 (the scan's timestamp), at `scan_rate_hz`
+/// sweeps per second (SCIP2 §6: one revolution per sweep, `ARES` steps per revolution; at 10 Hz a
+/// step lasts ≈ 97.7 µs and step 44 is measured ≈ 4.3 ms after step 0). The one timing convention
+/// of the simulation ([`simulate_sweep`]) and of the merged scans ([`super::Merger`]), real or
+/// simulated.
+pub fn step_time_s(step: u32, scan_rate_hz: f64) -> f64 {
+    f64::from(step) / f64::from(ARES) / scan_rate_hz
+}
+
 /// The angle of a step in the sensor's frame, radians, counter-clockwise from its front.
 pub fn step_angle_rad(step: u32) -> f64 {
     (step as f64 - AFRT as f64) * STEP_RAD
@@ -204,7 +213,6 @@ pub fn simulate_sweep<R: Rng + ?Sized>(
     assert!(out.len() >= n, "output buffer too short");
     // The mount's position in the reduced space (through the one frame boundary).
     let mount_reduced = Reduced::from_rep103(Rep103Point::new(mount.x_m, mount.y_m));
-    let period = 1.0 / cfg.scan_rate_hz;
     let moving = motion.v_m_s != 0.0 || motion.omega_rad_s != 0.0;
     for (k, o) in out[..n].iter_mut().enumerate() {
         let step = cfg.first_step + k as u32;
@@ -213,7 +221,7 @@ pub fn simulate_sweep<R: Rng + ?Sized>(
                 pose,
                 motion.v_m_s,
                 motion.omega_rad_s,
-                step as f64 / ARES as f64 * period,
+                step_time_s(step, cfg.scan_rate_hz),
             )
         } else {
             *pose
@@ -259,6 +267,15 @@ mod tests {
         assert!((deg(640) - 90.0).abs() < 1e-12);
         assert!((deg(725) - 119.8828125).abs() < 1e-12);
         assert_eq!(STEPS, 682);
+    }
+
+    #[test]
+    fn step_timing_matches_the_spec() {
+        // SCIP2 §6: 100 ms per revolution at 10 Hz, step 44 ≈ 4.3 ms, step 725 ≈ 70.8 ms.
+        assert!((step_time_s(1, 10.0) - 97.65625e-6).abs() < 1e-12);
+        assert!((step_time_s(AMIN, 10.0) - 4.296875e-3).abs() < 1e-12);
+        assert!((step_time_s(AMAX, 10.0) - 70.80078125e-3).abs() < 1e-12);
+        assert_eq!(step_time_s(0, 10.0), 0.0);
     }
 
     #[test]

@@ -15,6 +15,7 @@
 use super::command::ScanRange;
 use super::reply::Reading;
 use super::session::UrgScan;
+use lodestar_algo::laser::merge::SweepTiming;
 use lodestar_algo::laser::{Merger, Scan};
 use lodestar_algo::profile::LaserMount;
 use std::time::Instant;
@@ -107,7 +108,9 @@ impl SweepMerger {
     }
 
     /// Merges the scans (any order; a missing unit's block is invalid) into `out`, stamped
-    /// `stamp_s` (seconds on the caller's clock; see [`earliest_stamp`]).
+    /// `stamp_s` (seconds on the caller's clock; see [`earliest_stamp`], whose time `stamp_s`
+    /// must be). Each block's beam times come from its unit's step-0 stamp and scan period
+    /// (SCIP2 §6, the convention of `lodestar_algo::laser::urg::step_time_s`).
     pub fn merge(
         &mut self,
         scans: &[&UrgScan],
@@ -115,6 +118,14 @@ impl SweepMerger {
         out: &mut Scan,
     ) -> Result<(), MergeError> {
         let mut present = vec![false; self.serials.len()];
+        let earliest = earliest_stamp(scans);
+        let mut timing = vec![
+            SweepTiming {
+                step0_s: stamp_s,
+                scan_rate_hz: 10.0,
+            };
+            self.serials.len()
+        ];
         for scan in scans {
             let k = self
                 .index_of(&scan.serial)
@@ -129,6 +140,11 @@ impl SweepMerger {
                 });
             }
             present[k] = true;
+            let after = earliest.map_or(0.0, |e| scan.stamp.duration_since(e).as_secs_f64());
+            timing[k] = SweepTiming {
+                step0_s: stamp_s + after,
+                scan_rate_hz: 1.0 / scan.geometry.scan_period_s,
+            };
             for (dst, r) in self.raw[k].iter_mut().zip(&scan.readings) {
                 *dst = match *r {
                     Reading::Range { mm } => mm.min(u32::from(u16::MAX)) as u16,
@@ -143,7 +159,7 @@ impl SweepMerger {
             .zip(&present)
             .map(|(r, &p)| p.then_some(r.as_slice()))
             .collect();
-        self.merger.merge(&raw, stamp_s, out);
+        self.merger.merge_timed(&raw, &timing, stamp_s, out);
         Ok(())
     }
 }

@@ -1,0 +1,175 @@
+//! The bench scan source (`mode = "bench"`, used by `lodestar bench`): instead of ray casting at
+//! the simulator's pose, one synthetic sweep of `beams` beams (one sensor at the robot's centre,
+//! 240° field of view, the mission's landmark cylinder in front of a 4 m circular wall) published
+//! at a fixed rate. The source alone paces: `clock_nanosleep` to absolute deadlines
+//! `start + i / rate` (no drift); `rate_hz = 0` publishes back to back (saturation). Every sent
+//! sample's stamp is kept (preallocated) and written to `record_path` at the end, so the bench
+//! can count drops.
+//!
+//! `mode = "recorder"`: an extra subscriber of the scan (the recorder and viewer of issue 6's
+//! fan-out 3): woken through the WaitSet like every consumer, it drains the scans and keeps
+//! each one's publish stamp and its receipt stamp (preallocated), written to `record_path` at
+//! the end.
+
+use lodestar_msgs::{LaserInfo, NodeRole, Scan, SensorStatus, topics};
+use lodestar_node::port::Doorbell;
+use lodestar_node::{
+    Ctx, Flow, Inbox, LoopExit, NodeError, Outbox, Shutdown, Stamp, sys, topics as node_topics,
+    waitloop,
+};
+use std::time::Duration;
+
+/// The bench source's settings.
+#[derive(Debug, Clone)]
+pub struct BenchSource {
+    /// Samples per second; 0 = back to back.
+    pub rate_hz: f64,
+    /// Beams per scan (1..=2048).
+    pub beams: usize,
+    /// Where to write the sent stamps (JSON) at the end; none = nowhere.
+    pub record_path: Option<String>,
+    /// At most this many stamps are kept.
+    pub record_capacity: usize,
+    /// The landmark, REP-103 start frame (= body frame: the robot stays at the start).
+    pub landmark: [f64; 2],
+    /// Its diameter, metres.
+    pub diameter_m: f64,
+}
+
+/// The synthetic sweep (header left zero).
+pub fn synthetic_scan(beams: usize, landmark: [f64; 2], diameter_m: f64) -> Box<Scan> {
+    use lodestar_msgs::Sample;
+    let mut scan = Box::new(Scan::ZEROED);
+    let n = beams.clamp(1, lodestar_msgs::scan::SCAN_MAX_BEAMS);
+    let fov = 240f64.to_radians();
+    let inc = fov / n as f64;
+    let (cx, cy, r) = (landmark[0], landmark[1], diameter_m / 2.0);
+    for i in 0..n {
+        let b = -fov / 2.0 + (i as f64 + 0.5) * inc;
+        let (dx, dy) = (b.cos(), b.sin());
+        // Ray o + t d against the circle |p - c| = r.
+        let proj = dx * cx + dy * cy;
+        let d2 = cx * cx + cy * cy - proj * proj;
+        let range = if proj > 0.0 && d2 <= r * r {
+            proj - (r * r - d2).sqrt()
+        } else {
+            4.0
+        };
+        scan.range_m[i] = range as f32;
+        scan.bearing_rad[i] = b as f32;
+        scan.valid[i] = 1;
+    }
+    scan.beam_count = n as u32;
+    scan.sensor_count = 1;
+    scan.sensors[0] = LaserInfo {
+        first_beam: 0,
+        beam_count: n as u32,
+        angle_increment_rad: inc as f32,
+        range_min_m: 0.02,
+        range_max_m: 5.6,
+        status: SensorStatus::Ok.into(),
+        ..LaserInfo::ZEROED
+    };
+    scan
+}
+
+/// Publishes the synthetic sweep at the configured rate, from the launcher's start signal (every
+/// process ready, so that the plan reaches the controller) until SIGINT/SIGTERM.
+pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
+    let mut out: Outbox<Scan> = ctx.publish(&topics::SCAN, NodeRole::Scan)?;
+    let template = synthetic_scan(cfg.beams, cfg.landmark, cfg.diameter_m);
+    let mut sent: Vec<u64> = Vec::with_capacity(cfg.record_capacity);
+    let go = Doorbell::open(&ctx.node, node_topics::LAUNCH_START)?;
+    ctx.ready()?;
+    // Blocks until "go"; wakes every 100 ms only to notice SIGINT/SIGTERM before it.
+    let mut started = false;
+    while !started {
+        if let Err(e) = ctx.node.wait(Duration::ZERO) {
+            return Ok(match e {
+                iceoryx2::node::NodeWaitFailure::Interrupt => LoopExit::Interrupt,
+                _ => LoopExit::Terminate,
+            });
+        }
+        go.listener()
+            .timed_wait(|_| started = true, Duration::from_millis(100))
+            .map_err(|_| NodeError::Event)?;
+    }
+    let period_ns = if cfg.rate_hz > 0.0 {
+        (1e9 / cfg.rate_hz) as u64
+    } else {
+        0
+    };
+    let start = lodestar_msgs::monotonic_now_ns() + period_ns;
+    let mut i: u64 = 0;
+    let exit = loop {
+        // SIGINT/SIGTERM (iceoryx2's handler): checked once per sample, outside the data path.
+        match ctx.node.wait(Duration::ZERO) {
+            Ok(()) => {}
+            Err(iceoryx2::node::NodeWaitFailure::Interrupt) => break LoopExit::Interrupt,
+            Err(_) => break LoopExit::Terminate,
+        }
+        if period_ns > 0 {
+            sys::sleep_until_ns(start + i * period_ns);
+        }
+        let now = lodestar_msgs::monotonic_now_ns();
+        out.send(Stamp::Source(now), now, |s| {
+            let h = s.header;
+            *s = *template;
+            s.header = h;
+        })?;
+        if sent.len() < sent.capacity() {
+            sent.push(now);
+        }
+        i += 1;
+    };
+    if let Some(p) = &cfg.record_path {
+        let json = serde_json::json!({"rate_hz": cfg.rate_hz, "beams": template.beam_count,
+            "sent": i, "source_stamps_ns": sent});
+        std::fs::write(p, json.to_string())
+            .map_err(|e| NodeError::Env(format!("cannot write {p}: {e}")))?;
+    }
+    tracing::info!(sent = i, "bench source stopped");
+    Ok(exit)
+}
+
+/// Records `[publish, receipt]` stamps of every scan until SIGINT/SIGTERM (`mode = "recorder"`).
+pub fn record(
+    ctx: Ctx,
+    record_path: Option<String>,
+    capacity: usize,
+    shutdown: Shutdown,
+) -> Result<LoopExit, NodeError> {
+    let scans: Inbox<Scan> = ctx.subscribe(&topics::SCAN)?;
+    let ws = ctx.waitset()?;
+    let g = ws
+        .attach_notification(scans.listener())
+        .map_err(|e| NodeError::setup("waitset attachment", e))?;
+    let mut seen: Vec<[u64; 2]> = Vec::with_capacity(capacity);
+    ctx.ready()?;
+    let exit = waitloop::run(&ctx.node, &ws, &shutdown, |id| {
+        if id.has_event_from(&g) {
+            scans.drain_events()?;
+            while let Some(s) = scans.receive()? {
+                let now = lodestar_msgs::monotonic_now_ns();
+                // Read the sweep as a recorder would (every beam), then keep the stamps.
+                let mut sum = 0.0f32;
+                for r in &s.range_m[..s.len()] {
+                    sum += *r;
+                }
+                std::hint::black_box(sum);
+                if let Some(h) = s.header.hops().first()
+                    && seen.len() < seen.capacity()
+                {
+                    seen.push([h.stamp_ns, now]);
+                }
+            }
+        }
+        Ok(Flow::Continue)
+    })?;
+    if let Some(p) = &record_path {
+        let json = serde_json::json!({ "records": seen });
+        std::fs::write(p, json.to_string())
+            .map_err(|e| NodeError::Env(format!("cannot write {p}: {e}")))?;
+    }
+    Ok(exit)
+}
