@@ -208,14 +208,7 @@ impl State {
     }
 
     fn deadline(&self, t_s: f64, refs: &References) -> f64 {
-        self.cfg.max_time_s.unwrap_or_else(|| {
-            t_s + refs
-                .as_slice()
-                .iter()
-                .map(|r| r.tau_s + self.cfg.settle_s)
-                .sum::<f64>()
-                + 5.0
-        })
+        lodestar_algo::mission::deadline_s(self.cfg.max_time_s, self.cfg.settle_s, t_s, refs)
     }
 
     /// The plan sample of `refs` (the next `plan_id`), starting at `start_stamp_ns`.

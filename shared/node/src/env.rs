@@ -103,12 +103,11 @@ impl MissionSettings {
         (1e9 / self.sim_rate_hz).round() as u64
     }
 
-    /// The simulated time of a lockstep stamp, computed as the in-process runner
-    /// (`lodestar_algo::mission::Mission::tick`) does — `k / sim_rate_hz` for tick `k` — so
-    /// that both see bit-identical times (the lockstep test fails if the two drift apart).
+    /// The simulated time of a lockstep stamp, with the in-process runner's own formula
+    /// (`lodestar_algo::mission::tick_time_s`), so that both see bit-identical times.
     pub fn lockstep_time_s(&self, stamp_ns: u64) -> f64 {
         let k = stamp_ns / self.tick_ns().max(1);
-        k as f64 / self.sim_rate_hz
+        lodestar_algo::mission::tick_time_s(self.sim_rate_hz, k)
     }
 
     /// Checks the rates.

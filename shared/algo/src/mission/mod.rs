@@ -602,7 +602,7 @@ impl Mission {
         }
         let k = self.tick;
         let dt = self.cfg.rates.dt_s();
-        let t = k as f64 / self.cfg.rates.sim_rate_hz;
+        let t = tick_time_s(self.cfg.rates.sim_rate_hz, k);
 
         // 1. The simulator publishes truth, reading, odometry.
         let truth = self.sim.pose();
@@ -710,17 +710,9 @@ impl Mission {
         Ok(None)
     }
 
-    /// The time limit for references started at `t_s`: the explicit one, or
-    /// `t_s + Σ(τ + settle) + 5 s`.
+    /// The time limit for references started at `t_s` ([`deadline_s`]).
     fn deadline(&self, t_s: f64, refs: &References) -> f64 {
-        self.cfg.max_time_s.unwrap_or_else(|| {
-            t_s + refs
-                .as_slice()
-                .iter()
-                .map(|r| r.tau_s + self.cfg.settle_s)
-                .sum::<f64>()
-                + 5.0
-        })
+        deadline_s(self.cfg.max_time_s, self.cfg.settle_s, t_s, refs)
     }
 
     /// Steps the current executor on `obs` and counts bad and saturated steps.
@@ -819,4 +811,23 @@ pub fn run(cfg: MissionConfig) -> Result<MissionReport, MissionError> {
     let mut m = Mission::new(cfg)?;
     while m.tick()?.is_none() {}
     Ok(m.report())
+}
+
+/// The simulated time of tick `k`, `k / sim_rate_hz` seconds: the one formula that the runner and
+/// the process graph in lockstep share, so that both see bit-identical times.
+pub fn tick_time_s(sim_rate_hz: f64, k: u64) -> f64 {
+    k as f64 / sim_rate_hz
+}
+
+/// The time limit of a mission for references started at `t_s`: `max_time_s` when given, else
+/// `t_s + Σ(τ + settle) + 5 s`. The process graph's supervisor uses the same limit.
+pub fn deadline_s(max_time_s: Option<f64>, settle_s: f64, t_s: f64, refs: &References) -> f64 {
+    max_time_s.unwrap_or_else(|| {
+        t_s + refs
+            .as_slice()
+            .iter()
+            .map(|r| r.tau_s + settle_s)
+            .sum::<f64>()
+            + 5.0
+    })
 }
