@@ -32,7 +32,7 @@
 
 pub mod link;
 
-use iceoryx2::prelude::{Node, NodeBuilder, NodeName, SignalHandlingMode, ipc};
+use iceoryx2::prelude::{Node, ipc};
 use link::SplitLink;
 use lodestar_algo::profile::RobotProfile;
 use lodestar_drivers::arcos::{
@@ -41,9 +41,9 @@ use lodestar_drivers::arcos::{
 use lodestar_drivers::transport::Endpoint;
 use lodestar_msgs::{
     CommandMode, GroundTruth, MissionCommand, MissionCommandKind, NodeRole, Odometry, Pose2,
-    VelocityCommand, monotonic_now_ns, topics,
+    VelocityCommand, topics,
 };
-use lodestar_node::config::{ConfigError, ServiceConfig, positive};
+use lodestar_node::config::{ConfigError, ServiceConfig, millis, positive, real_time_only};
 use lodestar_node::port::{Bell, Doorbell};
 use lodestar_node::{
     Clock, Ctx, Domain, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp,
@@ -137,35 +137,14 @@ pub struct Config {
     pub landmark: [f64; 2],
 }
 
-fn millis(key: &'static str, ms: u64) -> Result<Duration, ConfigError> {
-    if (1..=60_000).contains(&ms) {
-        Ok(Duration::from_millis(ms))
-    } else {
-        Err(ConfigError::invalid(
-            key,
-            format!("{ms} must be in 1..=60000 ms"),
-        ))
-    }
-}
-
 /// Resolves a leading `{run}` to the run's folder (the domain root).
-pub fn resolve_run_path(path: &str, domain: &Domain) -> String {
-    match path.strip_prefix("{run}") {
-        Some(rest) => format!("{}{rest}", domain.root.display()),
-        None => path.to_owned(),
-    }
-}
+pub use lodestar_node::domain::resolve_run_path;
 
 impl ServiceConfig for Config {
     type Raw = RawConfig;
 
     fn validate(raw: RawConfig, env: &NodeEnv) -> Result<Self, ConfigError> {
-        if env.lockstep {
-            return Err(ConfigError::invalid(
-                "lockstep",
-                "a real base runs in real time only",
-            ));
-        }
+        real_time_only(env, "a real base runs in real time only")?;
         if raw.baud == 0 {
             return Err(ConfigError::invalid("baud", "must be > 0"));
         }
@@ -256,13 +235,7 @@ pub fn odometry_sample(o: &DeviceOdometry, out: &mut Odometry) {
 }
 
 /// `CLOCK_MONOTONIC` nanoseconds of an `Instant` (both are `CLOCK_MONOTONIC` on Linux).
-pub fn instant_ns(t: Instant) -> u64 {
-    let (now_i, now_ns) = (Instant::now(), monotonic_now_ns());
-    match now_i.checked_duration_since(t) {
-        Some(ago) => now_ns.saturating_sub(ago.as_nanos() as u64),
-        None => now_ns.saturating_add(t.duration_since(now_i).as_nanos() as u64),
-    }
-}
+pub use lodestar_node::clock::instant_ns;
 
 /// What wakes the device thread.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -312,11 +285,8 @@ impl DeviceThread {
             tx,
             thread: Some(thread),
         };
-        match ready_rx.recv_timeout(Duration::from_secs(5)) {
-            Ok(Ok(())) => Ok(me),
-            Ok(Err(e)) => Err(NodeError::setup("device thread", e)),
-            Err(e) => Err(NodeError::setup("device thread", e)),
-        }
+        lodestar_node::thread::await_ready(&ready_rx, "device thread")?;
+        Ok(me)
     }
 
     fn request(&self, a: Action) {
@@ -350,16 +320,7 @@ struct DeviceJob {
 
 impl DeviceJob {
     fn open_bell(&self) -> Result<(Node<ipc::Service>, Bell), String> {
-        let config = self.domain.iox2_config().map_err(|e| e.to_string())?;
-        let name = NodeName::new(&self.node_name).map_err(|e| format!("{e:?}"))?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| format!("node: {e:?}"))?;
-        let bell = Bell::open(&node, &self.wake).map_err(|e| e.to_string())?;
-        Ok((node, bell))
+        lodestar_node::thread::open_bell(&self.domain, &self.node_name, &self.wake)
     }
 
     fn run(

@@ -36,7 +36,7 @@ use lodestar_drivers::arcos::emulator::{
 use lodestar_drivers::scip::emulator::{SimulatedLaser, UrgEmulator, UrgEmulatorConfig};
 use lodestar_msgs::convert::world_from_start;
 use lodestar_msgs::{GroundTruth, NodeRole, Pose2, monotonic_now_ns, topics};
-use lodestar_node::config::{ConfigError, ServiceConfig, positive};
+use lodestar_node::config::{ConfigError, ServiceConfig, positive, real_time_only};
 use lodestar_node::{
     Clock, Ctx, Domain, Flow, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
 };
@@ -176,10 +176,7 @@ pub struct Config {
 
 /// Resolves a leading `{run}` to the run's folder (the domain root).
 pub fn resolve_run_path(path: &str, domain: &Domain) -> PathBuf {
-    match path.strip_prefix("{run}") {
-        Some(rest) => PathBuf::from(format!("{}{rest}", domain.root.display())),
-        None => PathBuf::from(path),
-    }
+    PathBuf::from(lodestar_node::domain::resolve_run_path(path, domain))
 }
 
 /// A pose of the start frame in the world frame (REP-103 both).
@@ -204,12 +201,7 @@ impl ServiceConfig for Config {
     type Raw = RawConfig;
 
     fn validate(raw: RawConfig, env: &NodeEnv) -> Result<Self, ConfigError> {
-        if env.lockstep {
-            return Err(ConfigError::invalid(
-                "lockstep",
-                "the emulated devices run in real time only",
-            ));
-        }
+        real_time_only(env, "the emulated devices run in real time only")?;
         if raw.front_serial.is_empty() || raw.front_serial == raw.rear_serial {
             return Err(ConfigError::invalid(
                 "rear_serial",

@@ -176,6 +176,15 @@ fn send(
     .map(|_| ())
 }
 
+/// Sends a zero command of `mode`, stamped as its own source at `now`.
+fn send_zero(
+    out: &mut Outbox<VelocityCommand>,
+    now: u64,
+    mode: CommandMode,
+) -> Result<(), NodeError> {
+    send(out, Stamp::Source(now), now, None, Output::Zero(mode))
+}
+
 /// Runs the bridge until a signal or the shutdown event; always ends with a zero command.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     let commands: Inbox<VelocityCommand> = ctx.subscribe(&topics::COMMAND)?;
@@ -205,26 +214,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             if abort && !state.estopped {
                 state.estopped = true;
                 tracing::warn!("operator abort: motors stopped (latched)");
-                let now = clock.now_ns();
-                send(
-                    &mut base,
-                    Stamp::Source(now),
-                    now,
-                    None,
-                    Output::Zero(CommandMode::Aborted),
-                )?;
+                send_zero(&mut base, clock.now_ns(), CommandMode::Aborted)?;
             }
         }
         if id.has_missed_deadline(&g_cmd) {
             tracing::debug!("command stale: zero");
-            let now = clock.now_ns();
-            send(
-                &mut base,
-                Stamp::Source(now),
-                now,
-                None,
-                Output::Zero(CommandMode::Stale),
-            )?;
+            send_zero(&mut base, clock.now_ns(), CommandMode::Stale)?;
         } else if id.has_event_from(&g_cmd) {
             commands.drain_events()?;
             while let Some(c) = commands.receive()? {
@@ -242,14 +237,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         }
         Ok(Flow::Continue)
     })?;
-    let now = clock.now_ns();
-    send(
-        &mut base,
-        Stamp::Source(now),
-        now,
-        None,
-        Output::Zero(CommandMode::Stopped),
-    )?;
+    send_zero(&mut base, clock.now_ns(), CommandMode::Stopped)?;
     tracing::info!("stopped: zero velocity sent");
     if let Some(p) = &cfg.record_path {
         std::fs::write(p, recorder.to_json())

@@ -25,13 +25,13 @@
 //! Device paths may start with `{run}` (the run's folder, e.g. where `lodestar-emulators` links
 //! its pseudo-terminals). Real time only: a lockstep run is a configuration error.
 
-use iceoryx2::prelude::{Node, NodeBuilder, NodeName, SignalHandlingMode, ipc};
+use iceoryx2::prelude::{Node, ipc};
 use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_algo::profile::RobotProfile;
 use lodestar_drivers::scip::{ScanRange, SweepMerger, UrgConfig, UrgDevice, UrgScan};
 use lodestar_drivers::transport::open_serial;
 use lodestar_msgs::{NodeRole, Scan, SensorStatus, monotonic_now_ns, topics};
-use lodestar_node::config::{ConfigError, ServiceConfig};
+use lodestar_node::config::{ConfigError, ServiceConfig, millis, real_time_only};
 use lodestar_node::port::{Bell, Doorbell};
 use lodestar_node::{Clock, waitloop};
 use lodestar_node::{Ctx, Domain, Flow, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp};
@@ -119,34 +119,13 @@ pub struct Config {
 }
 
 /// Resolves a leading `{run}` to the run's folder (the domain root).
-pub fn resolve_run_path(path: &str, domain: &Domain) -> String {
-    match path.strip_prefix("{run}") {
-        Some(rest) => format!("{}{rest}", domain.root.display()),
-        None => path.to_owned(),
-    }
-}
-
-fn millis(key: &'static str, ms: u64) -> Result<Duration, ConfigError> {
-    if (1..=60_000).contains(&ms) {
-        Ok(Duration::from_millis(ms))
-    } else {
-        Err(ConfigError::invalid(
-            key,
-            format!("{ms} must be in 1..=60000 ms"),
-        ))
-    }
-}
+pub use lodestar_node::domain::resolve_run_path;
 
 impl ServiceConfig for Config {
     type Raw = RawConfig;
 
     fn validate(raw: RawConfig, env: &NodeEnv) -> Result<Self, ConfigError> {
-        if env.lockstep {
-            return Err(ConfigError::invalid(
-                "lockstep",
-                "real sensors run in real time only",
-            ));
-        }
+        real_time_only(env, "real sensors run in real time only")?;
         for (key, v) in [
             ("front_port", &raw.front_port),
             ("rear_port", &raw.rear_port),
@@ -279,13 +258,7 @@ pub fn step(state: &mut State, input: Input, now: Instant) -> Option<Vec<UrgScan
 
 /// `CLOCK_MONOTONIC` nanoseconds of an `Instant` (both are `CLOCK_MONOTONIC` on Linux; the
 /// offset is read now).
-pub fn instant_ns(t: Instant) -> u64 {
-    let (now_i, now_ns) = (Instant::now(), monotonic_now_ns());
-    match now_i.checked_duration_since(t) {
-        Some(ago) => now_ns.saturating_sub(ago.as_nanos() as u64),
-        None => now_ns.saturating_add(t.duration_since(now_i).as_nanos() as u64),
-    }
-}
+pub use lodestar_node::clock::instant_ns;
 
 /// Fills `out` (a zeroed sample in shared memory) from the merged sweep and its scans (block `k`
 /// is the unit `block_serials[k]`): beams
@@ -357,11 +330,7 @@ impl Readers {
         }
         let readers = Readers { stop, threads };
         for _ in 0..cfg.ports.len() {
-            match ready_rx.recv_timeout(Duration::from_secs(5)) {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => return Err(NodeError::setup("reader thread", e)),
-                Err(e) => return Err(NodeError::setup("reader thread", e)),
-            }
+            lodestar_node::thread::await_ready(&ready_rx, "reader thread")?;
         }
         Ok(readers)
     }
@@ -429,16 +398,7 @@ impl ReaderJob {
     }
 
     fn open_bell(&self) -> Result<(Node<ipc::Service>, Bell), String> {
-        let config = self.domain.iox2_config().map_err(|e| e.to_string())?;
-        let name = NodeName::new(&self.node_name).map_err(|e| format!("{e:?}"))?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| format!("node: {e:?}"))?;
-        let bell = Bell::open(&node, &self.wake).map_err(|e| e.to_string())?;
-        Ok((node, bell))
+        lodestar_node::thread::open_bell(&self.domain, &self.node_name, &self.wake)
     }
 }
 

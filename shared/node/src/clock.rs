@@ -3,6 +3,7 @@
 //! lockstep ([`SimClock`], advanced by the simulator's stamps as they arrive).
 
 use std::cell::Cell;
+use std::time::Instant;
 
 /// A source of nanosecond stamps.
 pub trait Clock {
@@ -88,6 +89,16 @@ impl Clock for RunClock {
             RunClock::Monotonic(c) => c.now_ns(),
             RunClock::Sim(c) => c.now_ns(),
         }
+    }
+}
+
+/// `CLOCK_MONOTONIC` nanoseconds of an `Instant` (both are `CLOCK_MONOTONIC` on Linux; the
+/// offset is read now).
+pub fn instant_ns(t: Instant) -> u64 {
+    let (now_i, now_ns) = (Instant::now(), lodestar_msgs::monotonic_now_ns());
+    match now_i.checked_duration_since(t) {
+        Some(ago) => now_ns.saturating_sub(ago.as_nanos() as u64),
+        None => now_ns.saturating_add(t.duration_since(now_i).as_nanos() as u64),
     }
 }
 

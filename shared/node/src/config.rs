@@ -7,6 +7,7 @@
 
 use crate::env::NodeEnv;
 use serde::de::DeserializeOwned;
+use std::time::Duration;
 use thiserror::Error;
 
 /// A configuration error: which key, and why.
@@ -48,6 +49,27 @@ pub trait ServiceConfig: Sized {
         let raw: Self::Raw = serde_json::from_value(env.params.clone())
             .map_err(|e| ConfigError::Parse(e.to_string()))?;
         Self::validate(raw, env)
+    }
+}
+
+/// Refuses a lockstep run for a service that runs in real time only (`why` says why).
+pub fn real_time_only(env: &NodeEnv, why: &'static str) -> Result<(), ConfigError> {
+    if env.lockstep {
+        Err(ConfigError::invalid("lockstep", why))
+    } else {
+        Ok(())
+    }
+}
+
+/// Checks a duration in milliseconds is in `1..=60000` and converts it.
+pub fn millis(key: &'static str, ms: u64) -> Result<Duration, ConfigError> {
+    if (1..=60_000).contains(&ms) {
+        Ok(Duration::from_millis(ms))
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            format!("{ms} must be in 1..=60000 ms"),
+        ))
     }
 }
 
@@ -115,5 +137,26 @@ mod tests {
         env.params = serde_json::json!({"period": 1.0});
         let e = Cfg::from_env(&env).err().unwrap();
         assert!(e.to_string().contains("period"), "{e}");
+    }
+    #[test]
+    fn millis_and_real_time_only_check() {
+        assert_eq!(millis("t_ms", 1).unwrap(), Duration::from_millis(1));
+        assert_eq!(millis("t_ms", 60_000).unwrap(), Duration::from_secs(60));
+        for bad in [0, 60_001] {
+            assert!(matches!(
+                millis("t_ms", bad),
+                Err(ConfigError::Invalid { key: "t_ms", .. })
+            ));
+        }
+        let mut env = NodeEnv::standalone("t");
+        assert!(real_time_only(&env, "why").is_ok());
+        env.lockstep = true;
+        assert!(matches!(
+            real_time_only(&env, "why"),
+            Err(ConfigError::Invalid {
+                key: "lockstep",
+                ..
+            })
+        ));
     }
 }

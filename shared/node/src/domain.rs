@@ -121,6 +121,14 @@ fn prefix_pid(prefix: &str) -> Option<i32> {
     pid.parse().ok()
 }
 
+/// Resolves a leading `{run}` to the run's folder (the domain root).
+pub fn resolve_run_path(path: &str, domain: &Domain) -> String {
+    match path.strip_prefix("{run}") {
+        Some(rest) => format!("{}{rest}", domain.root.display()),
+        None => path.to_owned(),
+    }
+}
+
 /// The `/dev/shm` files whose names start with `prefix`.
 pub fn shm_files_with_prefix(prefix: &str) -> Vec<PathBuf> {
     let Ok(rd) = std::fs::read_dir(SHM_DIR) else {

@@ -14,6 +14,7 @@
 //! - [`port`]: [`Outbox`] (publisher + notifier, stamps the header) and [`Inbox`] (subscriber +
 //!   listener, drained on every wake-up).
 //! - [`topics`]: the launcher's and the base's topics (beyond `lodestar_msgs::topics`).
+//! - [`thread`]: helper threads' own node + wake bell, and their readiness handshake.
 //! - [`sys`]: the few libc calls the launcher needs (signals, parent-death signal); the only `unsafe`.
 //! - [`waitloop`]: the one blocking loop (WaitSet, listeners with deadlines, signals → shutdown).
 #![deny(unsafe_code)]
@@ -27,6 +28,7 @@ pub mod error;
 pub mod port;
 pub mod service;
 pub mod sys;
+pub mod thread;
 pub mod topics;
 pub mod trace;
 pub mod waitloop;
