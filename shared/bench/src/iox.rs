@@ -59,67 +59,54 @@ use lodestar_msgs::{
     monotonic_now_ns,
 };
 
-/// `iceoryx2::service::ipc::Service` with futex (semaphore) events: see the module docs.
-#[derive(Debug, Clone)]
-pub struct FutexService {}
+/// Defines a service variant that is `iceoryx2::service::ipc::Service` in every concept but the
+/// event (the one difference).
+macro_rules! ipc_service_with_event {
+    ($(#[$doc:meta])* $name:ident, $event:ty) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone)]
+        pub struct $name {}
 
-impl iceoryx2::service::Service for FutexService {
-    type StaticStorage = static_storage::recommended::Ipc;
-    type ConfigSerializer = serialize::recommended::Recommended;
-    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::PersistentIpc<T>;
-    type Bag = bag::recommended::Recommended;
-    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<T>;
-    type ServiceNameHasher = hash::recommended::Recommended;
-    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
-    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
-    type Connection = zero_copy_connection::recommended::Ipc;
-    /// The one difference from `ipc::Service`.
-    type Event = iceoryx2_cal::event::SemaphoreShmCountingBitSet;
-    type Monitoring = monitoring::recommended::Ipc;
-    type Reactor = reactor::recommended::Ipc;
-    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-        arc_sync_policy::single_threaded::SingleThreaded<T>;
-    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<KeyType>;
-    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
-    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+        impl iceoryx2::service::Service for $name {
+            type StaticStorage = static_storage::recommended::Ipc;
+            type ConfigSerializer = serialize::recommended::Recommended;
+            type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+                dynamic_storage::recommended::PersistentIpc<T>;
+            type Bag = bag::recommended::Recommended;
+            type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+                dynamic_storage::recommended::Ipc<T>;
+            type ServiceNameHasher = hash::recommended::Recommended;
+            type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+            type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+            type Connection = zero_copy_connection::recommended::Ipc;
+            type Event = $event;
+            type Monitoring = monitoring::recommended::Ipc;
+            type Reactor = reactor::recommended::Ipc;
+            type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+                arc_sync_policy::single_threaded::SingleThreaded<T>;
+            type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+                dynamic_storage::recommended::Ipc<KeyType>;
+            type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+            type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+        }
+
+        impl iceoryx2::service::internal::ServiceInternal<$name> for $name {}
+    };
 }
 
-impl iceoryx2::service::internal::ServiceInternal<FutexService> for FutexService {}
+ipc_service_with_event!(
+    /// `iceoryx2::service::ipc::Service` with futex (semaphore) events: see the module docs.
+    FutexService,
+    iceoryx2_cal::event::SemaphoreShmCountingBitSet
+);
 
-/// [`FutexService`] with our own futex event ([`crate::futex_event::FutexEvent`]), whose
-/// `Listener::timed_wait` is a `FUTEX_WAIT` with a timeout: blocking, with a deadline. Still not
-/// attachable to a WaitSet (no file descriptor), so one inbox per consumer.
-#[derive(Debug, Clone)]
-pub struct FutexTimedService {}
-
-impl iceoryx2::service::Service for FutexTimedService {
-    type StaticStorage = static_storage::recommended::Ipc;
-    type ConfigSerializer = serialize::recommended::Recommended;
-    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::PersistentIpc<T>;
-    type Bag = bag::recommended::Recommended;
-    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<T>;
-    type ServiceNameHasher = hash::recommended::Recommended;
-    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
-    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
-    type Connection = zero_copy_connection::recommended::Ipc;
-    /// The one difference from `ipc::Service`.
-    type Event = crate::futex_event::FutexEvent;
-    type Monitoring = monitoring::recommended::Ipc;
-    type Reactor = reactor::recommended::Ipc;
-    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-        arc_sync_policy::single_threaded::SingleThreaded<T>;
-    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<KeyType>;
-    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
-    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
-}
-
-impl iceoryx2::service::internal::ServiceInternal<FutexTimedService> for FutexTimedService {}
+ipc_service_with_event!(
+    /// [`FutexService`] with our own futex event ([`crate::futex_event::FutexEvent`]), whose
+    /// `Listener::timed_wait` is a `FUTEX_WAIT` with a timeout: blocking, with a deadline. Still
+    /// not attachable to a WaitSet (no file descriptor), so one inbox per consumer.
+    FutexTimedService,
+    crate::futex_event::FutexEvent
+);
 
 /// An iceoryx2 setup step failed (the message names it).
 #[derive(Debug, Clone, thiserror::Error)]
