@@ -8,7 +8,6 @@ use lodestar_algo::geometry::{Pose, World};
 use lodestar_algo::laser::{BoxObstacle, Cylinder, Scene, Wall};
 use serde_json::{Value, json};
 use std::f64::consts::PI;
-use std::io::Write;
 use std::process::{Command, Stdio};
 
 const D: f64 = 0.2;
@@ -92,21 +91,10 @@ fn scan_line(scene: &Scene, noise: &mut Noise) -> String {
     .to_string()
 }
 
+mod common;
+
 fn run_detect(input: &str) -> Vec<Value> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_lodestar"))
-        .args(["detect", "--jsonl"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run lodestar");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = common::lodestar_stdin(&["detect", "--jsonl"], input);
     assert!(
         out.status.success(),
         "exit {:?}: {}",

@@ -6,26 +6,15 @@
 use lodestar_algo::geometry::frames::pose_to_rep103;
 use lodestar_algo::geometry::{Pose, World};
 use lodestar_algo::sim::{Disturbance, SimConfig, Simulator};
-use std::io::Write;
 use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 fn lodestar() -> Command {
     Command::new(env!("CARGO_BIN_EXE_lodestar"))
 }
 
-fn with_stdin(args: &[&str], input: &str) -> Output {
-    let mut child = lodestar()
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Ignore a broken pipe: the binary may exit before reading everything.
-    let _ = child.stdin.take().unwrap().write_all(input.as_bytes());
-    child.wait_with_output().unwrap()
-}
+mod common;
+use common::lodestar_stdin as with_stdin;
 
 fn temp_file(name: &str, contents: &str) -> PathBuf {
     let p = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))

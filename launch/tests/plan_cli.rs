@@ -2,8 +2,7 @@
 //! public vector goals (`shared/algo/tests/data/planner_vectors_public.json`, a copy of the
 //! project's shared planner vectors), malformed lines, and exit code 2 on bad arguments.
 
-use std::io::Write;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 const VECTORS: &str = include_str!("../../shared/algo/tests/data/planner_vectors_public.json");
 
@@ -14,22 +13,8 @@ fn lodestar(args: &[&str]) -> Output {
         .expect("run lodestar")
 }
 
-fn lodestar_stdin(args: &[&str], input: &str) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_lodestar"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run lodestar");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    child.wait_with_output().unwrap()
-}
+mod common;
+use common::lodestar_stdin;
 
 fn stdout(o: &Output) -> String {
     String::from_utf8(o.stdout.clone()).unwrap()

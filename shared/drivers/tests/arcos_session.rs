@@ -55,6 +55,22 @@ fn run_for(
     last
 }
 
+/// A bridge to `emu` over loopback TCP, retrying every 50 ms, once it is connected (2 s at most).
+fn connected_bridge(emu: &RobotEmulator) -> ArcosBridge<TcpStream> {
+    let addr = emu.addr().unwrap().to_string();
+    let mut bridge = ArcosBridge::new(
+        Box::new(move || connect_tcp(&addr, Duration::from_millis(200))),
+        fast(),
+    );
+    bridge.retry_period = Duration::from_millis(50);
+    let t = Instant::now();
+    while !bridge.is_connected() {
+        let _ = bridge.poll(Duration::from_millis(20));
+        assert!(t.elapsed() < Duration::from_secs(2));
+    }
+    bridge
+}
+
 #[test]
 fn connect_drive_and_odometry_agree_with_the_emulated_robot() {
     let emu = robot();
@@ -165,17 +181,7 @@ fn a_robot_that_stops_answering_is_an_error_and_is_told_to_stop() {
 #[test]
 fn a_connection_that_disappears_is_an_error_and_the_bridge_reconnects() {
     let emu = robot();
-    let addr = emu.addr().unwrap().to_string();
-    let mut bridge = ArcosBridge::new(
-        Box::new(move || connect_tcp(&addr, Duration::from_millis(200))),
-        fast(),
-    );
-    bridge.retry_period = Duration::from_millis(50);
-    let t = Instant::now();
-    while !bridge.is_connected() {
-        let _ = bridge.poll(Duration::from_millis(20));
-        assert!(t.elapsed() < Duration::from_secs(2));
-    }
+    let mut bridge = connected_bridge(&emu);
     bridge.set_velocity(0.2, 0.0).unwrap();
     let mut moved = 0.0;
     let t = Instant::now();
@@ -412,17 +418,7 @@ fn a_serial_port_that_disappears_is_an_error_not_a_hang() {
 #[test]
 fn the_bridge_recovers_when_the_robot_answers_again() {
     let emu = robot();
-    let addr = emu.addr().unwrap().to_string();
-    let mut bridge = ArcosBridge::new(
-        Box::new(move || connect_tcp(&addr, Duration::from_millis(200))),
-        fast(),
-    );
-    bridge.retry_period = Duration::from_millis(50);
-    let t = Instant::now();
-    while !bridge.is_connected() {
-        let _ = bridge.poll(Duration::from_millis(20));
-        assert!(t.elapsed() < Duration::from_secs(2));
-    }
+    let mut bridge = connected_bridge(&emu);
     emu.set_silent(true);
     let t = Instant::now();
     let e = loop {

@@ -305,6 +305,26 @@ mod tests {
         }
     }
 
+    /// The sensor without range noise or dropouts.
+    fn noiseless() -> UrgConfig {
+        UrgConfig {
+            noise: NoiseModel::NONE,
+            dropout_probability: 0.0,
+            ..UrgConfig::default()
+        }
+    }
+
+    /// One sweep from the start pose, standing still; returns the number of steps written.
+    fn still_sweep(
+        scene: &Scene,
+        mount: &LaserMount,
+        cfg: &UrgConfig,
+        rng: &mut ChaCha8Rng,
+        out: &mut [u16; STEPS],
+    ) -> usize {
+        simulate_sweep(scene, &Pose::START, Motion::default(), mount, cfg, rng, out)
+    }
+
     #[test]
     fn noise_free_sweep_hits_a_wall_ahead_at_the_right_distance() {
         // Wall 2 m ahead of the start (y_W = 2): the front sensor at 0.12 m forward sees it at
@@ -316,22 +336,10 @@ mod tests {
             }],
             ..Scene::default()
         };
-        let cfg = UrgConfig {
-            noise: NoiseModel::NONE,
-            dropout_probability: 0.0,
-            ..UrgConfig::default()
-        };
+        let cfg = noiseless();
         let mut out = [0u16; STEPS];
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let n = simulate_sweep(
-            &scene,
-            &Pose::START,
-            Motion::default(),
-            &front(),
-            &cfg,
-            &mut rng,
-            &mut out,
-        );
+        let n = still_sweep(&scene, &front(), &cfg, &mut rng, &mut out);
         assert_eq!(n, STEPS);
         let at = |step: u32| out[(step - AMIN) as usize];
         assert_eq!(at(AFRT), 1880);
@@ -353,38 +361,18 @@ mod tests {
             }),
             ..Scene::default()
         };
-        let cfg = UrgConfig {
-            noise: NoiseModel::NONE,
-            dropout_probability: 0.0,
-            ..UrgConfig::default()
-        };
+        let cfg = noiseless();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut m = front();
         m.x_m = 0.0;
         let mut out = [0u16; STEPS];
-        simulate_sweep(
-            &scene,
-            &Pose::START,
-            Motion::default(),
-            &m,
-            &cfg,
-            &mut rng,
-            &mut out,
-        );
+        still_sweep(&scene, &m, &cfg, &mut rng, &mut out);
         let left = AFRT + 128 - AMIN; // +45°
         let right = AFRT - 128 - AMIN; // −45°
         assert!(Reading::from_raw(out[left as usize]).range_m().is_some());
         assert!(Reading::from_raw(out[right as usize]).range_m().is_none());
         m.upside_down = true;
-        simulate_sweep(
-            &scene,
-            &Pose::START,
-            Motion::default(),
-            &m,
-            &cfg,
-            &mut rng,
-            &mut out,
-        );
+        still_sweep(&scene, &m, &cfg, &mut rng, &mut out);
         assert!(Reading::from_raw(out[left as usize]).range_m().is_none());
         assert!(Reading::from_raw(out[right as usize]).range_m().is_some());
         let expect = ((2f64.sqrt() - 0.1) * 1e3).round() as u16;
@@ -410,15 +398,7 @@ mod tests {
         let mut out = [0u16; STEPS];
         let (mut n, mut s2, mut drops) = (0usize, 0.0, 0usize);
         for _ in 0..50 {
-            simulate_sweep(
-                &scene,
-                &Pose::START,
-                Motion::default(),
-                &m,
-                &cfg,
-                &mut rng,
-                &mut out,
-            );
+            still_sweep(&scene, &m, &cfg, &mut rng, &mut out);
             // Beams within ±10° of the front: true range 3/cos(a) ≤ 3.05 m.
             for step in (AFRT - 28)..=(AFRT + 28) {
                 let a = step_angle_rad(step);
