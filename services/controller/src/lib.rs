@@ -250,6 +250,11 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut recent: [Option<LandmarkObservation>; 8] = [None; 8];
     let mut pending: Option<HeadingEstimate> = None;
     let mut stale_reported = false;
+    // Wall-clock time of the last estimate received (the WaitSet deadline is wall-clock too). A
+    // deadline can fire early when the estimate was drained in a wake-up the WaitSet attributed
+    // to another input; the watchdog zeroes only when the input really is stale.
+    let mut last_heading_wall_ns: Option<u64> = None;
+    let watchdog_ns = (cfg.watchdog_s * 1e9) as u64;
 
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         // Every wake-up drains every input: status and plan first, then observations, then the
@@ -331,7 +336,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         }
         // The estimate waiting for the plan first, then the new ones (no allocation). While a
         // verdict is awaited (replanning) every estimate waits.
-        headings.drain_events()?;
+        // Drain the estimates' events only on their own wake-up: that is what resets the
+        // watchdog deadline (draining them in a wake-up caused by another input would leave the
+        // deadline running from the previous estimate and fire it early).
+        if id.has_event_from(&g_h) {
+            headings.drain_events()?;
+        }
         let mut first = if state.awaiting.is_none() {
             pending.take()
         } else {
@@ -341,7 +351,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             let h = match first.take() {
                 Some(h) => h,
                 None => match headings.receive()? {
-                    Some(s) => *s,
+                    Some(s) => {
+                        last_heading_wall_ns = Some(lodestar_msgs::monotonic_now_ns());
+                        *s
+                    }
                     None => break,
                 },
             };
@@ -394,7 +407,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 }
             }
         }
-        if id.has_missed_deadline(&g_h) {
+        let stale = last_heading_wall_ns
+            .is_none_or(|t| lodestar_msgs::monotonic_now_ns().saturating_sub(t) >= watchdog_ns);
+        if id.has_missed_deadline(&g_h) && stale {
             if !stale_reported && state.exec.is_some() {
                 tracing::warn!(
                     "no heading estimate for {:.0} ms: zero velocity",
