@@ -4,6 +4,8 @@
 //! (`lodestar/orientation/estimate`) and the landmark observation it derives from
 //! (`lodestar/landmarks/detections`, same source stamp), one velocity command
 //! (`lodestar/control/wheel_cmd`), derived from the estimate (so its hops trace the whole path).
+//! Only the estimates wake it: the observations are read without a listener
+//! (`lodestar_node::Reader`) on the estimate's wake-up, one wake-up per control cycle.
 //! The references are rebuilt from the plan (`lodestar/plan/trajectory`: its primitives and the
 //! first reading), bit-identical to the supervisor's and the in-process runner's.
 //!
@@ -37,7 +39,8 @@ use lodestar_msgs::{
 };
 use lodestar_node::config::{ConfigError, ServiceConfig, non_negative, positive};
 use lodestar_node::{
-    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Reader, Shutdown, Stamp,
+    waitloop,
 };
 use serde::Deserialize;
 use std::time::Duration;
@@ -224,7 +227,9 @@ pub fn step(
 
 /// Runs the controller until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
-    let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
+    // The observations are read when the estimate derived from each one wakes this process
+    // (it is always published before that estimate): no wake-up of their own.
+    let landmarks: Reader<LandmarkObservation> = ctx.read(&topics::LANDMARK)?;
     let headings: Inbox<HeadingEstimate> = ctx.subscribe(&topics::HEADING)?;
     let plans: Inbox<Plan> = ctx.subscribe(&topics::PLAN)?;
     let status: Inbox<MissionStatus> = ctx.subscribe(&topics::MISSION_STATUS)?;
@@ -233,9 +238,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let attach_err = |e| NodeError::setup("waitset attachment", e);
     let g_h = ws
         .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
-        .map_err(attach_err)?;
-    let _g_l = ws
-        .attach_notification(landmarks.listener())
         .map_err(attach_err)?;
     let _g_p = ws
         .attach_notification(plans.listener())
@@ -329,7 +331,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 Err(e) => tracing::error!("unusable plan: {e}"),
             }
         }
-        landmarks.drain_events()?;
         while let Some(o) = landmarks.receive()? {
             let slot = (o.header.seq % recent.len() as u64) as usize;
             recent[slot] = Some(*o);

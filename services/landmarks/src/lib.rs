@@ -15,7 +15,8 @@ use lodestar_msgs::{
 };
 use lodestar_node::config::{ConfigError, ServiceConfig, positive};
 use lodestar_node::{
-    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Reader, Shutdown, Stamp,
+    waitloop,
 };
 use serde::Deserialize;
 
@@ -98,7 +99,15 @@ pub fn fill(o: &Observation, scan_seq: u64, radius_m: f64, s: &mut LandmarkObser
 /// Runs the detector until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     let scans: Inbox<Scan> = ctx.subscribe(&topics::SCAN)?;
-    let commands: Inbox<VelocityCommand> = ctx.subscribe(&topics::COMMAND)?;
+    // The commands only feed the tracker's motion prediction: read on the scan's wake-up
+    // (no listener, so the controller's send does not notify this process) — except in
+    // lockstep, where a scan waits for the command of the previous one and that command wakes.
+    let (commands, quiet_commands): (Option<Inbox<VelocityCommand>>, Option<Reader<_>>) =
+        if ctx.env.lockstep {
+            (Some(ctx.subscribe(&topics::COMMAND)?), None)
+        } else {
+            (None, Some(ctx.read(&topics::COMMAND)?))
+        };
     let mut out: Outbox<LandmarkObservation> =
         ctx.publish(&topics::LANDMARK, NodeRole::Landmarks)?;
     let ws = ctx.waitset()?;
@@ -108,13 +117,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     // Lockstep only: a command may reach this process after the simulator has already stepped on
     // it (the controller's send is not atomic across subscribers), so a scan waits until the
     // command derived from the previous scan is here; the commands wake the loop for that.
-    let _g_cmd = if ctx.env.lockstep {
-        Some(
-            ws.attach_notification(commands.listener())
+    let _g_cmd = match &commands {
+        Some(c) => Some(
+            ws.attach_notification(c.listener())
                 .map_err(|e| NodeError::setup("waitset attachment", e))?,
-        )
-    } else {
-        None
+        ),
+        None => None,
     };
     let mut tracker =
         Tracker::new(cfg.detector, cfg.tracker).map_err(|e| NodeError::Env(e.to_string()))?;
@@ -126,15 +134,22 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let lockstep = ctx.env.lockstep;
     ctx.ready()?;
     waitloop::run(&ctx.node, &ws, &shutdown, |_id| {
-        commands.drain_events()?;
-        while let Some(c) = commands.receive()? {
+        let mut take = |c: &VelocityCommand| {
             // Lockstep: the simulator ignores the controller's watchdog zeros (wall-clock
             // timing), so must the motion the tracker predicts and de-skews with.
             if lockstep && c.mode() == Ok(CommandMode::Stale) {
-                continue;
+                return;
             }
             motion = (c.v_m_s, c.omega_rad_s);
             motion_stamp = Some(c.header.source_stamp_ns);
+        };
+        if let Some(c) = &commands {
+            c.for_each(&mut take)?;
+        }
+        if let Some(c) = &quiet_commands {
+            while let Some(s) = c.receive()? {
+                take(&s);
+            }
         }
         scans.drain_events()?;
         if lockstep && last_stamp.is_some() && motion_stamp != last_stamp {

@@ -3,7 +3,7 @@
 use crate::clock::RunClock;
 use crate::env::{NodeEnv, signal_ready};
 use crate::error::NodeError;
-use crate::port::{Inbox, Outbox};
+use crate::port::{Inbox, Outbox, Reader};
 use iceoryx2::prelude::*;
 use lodestar_msgs::{NodeRole, Sample, Topic};
 
@@ -49,6 +49,11 @@ impl Ctx {
     /// Opens `topic` for receiving.
     pub fn subscribe<T: Sample>(&self, topic: &Topic<T>) -> Result<Inbox<T>, NodeError> {
         Inbox::open(&self.node, topic)
+    }
+
+    /// Opens `topic` for reading on other inputs' wake-ups (no listener: never woken by it).
+    pub fn read<T: Sample>(&self, topic: &Topic<T>) -> Result<Reader<T>, NodeError> {
+        Reader::open(&self.node, topic)
     }
 
     /// A WaitSet that returns on SIGINT/SIGTERM.

@@ -12,7 +12,8 @@
 //! - [`config`]: `RawConfig` (serde, unknown keys rejected) → validated `Config`.
 //! - [`clock`]: the [`Clock`] trait: monotonic in real time, the simulated clock in lockstep.
 //! - [`port`]: [`Outbox`] (publisher + notifier, stamps the header) and [`Inbox`] (subscriber +
-//!   listener, drained on every wake-up).
+//!   listener, drained on every wake-up); [`Reader`] (subscriber only, read on other inputs'
+//!   wake-ups).
 //! - [`topics`]: the launcher's and the base's topics (beyond `lodestar_msgs::topics`).
 //! - [`thread`]: helper threads' own node + wake bell, and their readiness handshake.
 //! - [`sys`]: the few libc calls the launcher needs (signals, parent-death signal); the only `unsafe`.
@@ -39,7 +40,7 @@ pub use ctx::Ctx;
 pub use domain::Domain;
 pub use env::{MissionSettings, NodeEnv, ReferenceSettings};
 pub use error::NodeError;
-pub use port::{Bell, Doorbell, Inbox, Outbox, Stamp};
+pub use port::{Bell, Doorbell, Inbox, Outbox, Reader, Stamp};
 pub use service::{check_params, service_main};
 pub use trace::init_tracing;
 pub use waitloop::{Flow, LoopExit, Shutdown};

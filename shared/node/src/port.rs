@@ -159,6 +159,45 @@ impl<T: Sample> Inbox<T> {
     }
 }
 
+/// The receiving end of a topic that never wakes this process: a subscriber without a listener.
+/// For an input that is always read on another input's wake-up (e.g. the landmark observation,
+/// which the controller reads when the heading estimate derived from it wakes it): the producer
+/// does not notify it, so it costs neither a wake-up nor an event syscall on the data path.
+pub struct Reader<T: Sample> {
+    name: &'static str,
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    _channel: Channel<ipc::Service, T>,
+}
+
+impl<T: Sample> Reader<T> {
+    /// Opens `topic` for reading without a listener.
+    pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
+        let channel = topic
+            .open(node)
+            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let port = channel
+            .pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(|e| NodeError::setup("subscriber", e.to_string()))?;
+        Ok(Self {
+            name: topic.name(),
+            port,
+            _channel: channel,
+        })
+    }
+
+    /// The topic name.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The next received sample, oldest first (zero copy).
+    pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+        self.port.receive().map_err(|_| NodeError::Receive)
+    }
+}
+
 fn service_name(name: &str) -> Result<ServiceName, NodeError> {
     ServiceName::new(name).map_err(|e| NodeError::setup("service name", e))
 }

@@ -137,6 +137,41 @@ pub fn set_affinity(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
     }
 }
 
+/// Sets the nice value (−20..=19, higher = yields the CPU to the others) of process (thread) `pid`
+/// (`setpriority(PRIO_PROCESS)`); threads it creates afterwards inherit it. Lowering a nice
+/// value below the current one needs `CAP_SYS_NICE` (`EACCES`/`EPERM` otherwise).
+pub fn set_nice(pid: u32, nice: i32) -> std::io::Result<()> {
+    if !(-20..=19).contains(&nice) {
+        return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+    }
+    let pid = libc::id_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: setpriority takes plain integers and touches no memory of ours.
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, pid, nice) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// The nice value of process (thread) `pid` (`getpriority(PRIO_PROCESS)`).
+pub fn nice_of(pid: u32) -> std::io::Result<i32> {
+    let pid = libc::id_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // getpriority may legitimately return -1: errno tells (cleared first).
+    // SAFETY: clearing errno through the libc pointer to this thread's errno.
+    unsafe { *libc::__errno_location() = 0 };
+    // SAFETY: getpriority takes plain integers and touches no memory of ours.
+    let v = unsafe { libc::getpriority(libc::PRIO_PROCESS, pid) };
+    let e = std::io::Error::last_os_error();
+    if v == -1 && e.raw_os_error().is_some_and(|c| c != 0) {
+        Err(e)
+    } else {
+        Ok(v)
+    }
+}
+
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (an absolute deadline: pacing does not
 /// drift); returns at once for a deadline in the past, early (`false`) if a signal arrived.
 /// For paced sources only (the bench scan source): the data path never sleeps.
@@ -175,6 +210,21 @@ pub fn cpu_time_ns(pid: u32) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nice_is_set_on_another_process_and_checked() {
+        let mut child = Command::new("sleep").arg("30").spawn().unwrap();
+        let before = nice_of(child.id()).unwrap();
+        let target = (before + 7).min(19);
+        set_nice(child.id(), target).unwrap();
+        assert_eq!(nice_of(child.id()).unwrap(), target);
+        assert_eq!(
+            set_nice(child.id(), 20).unwrap_err().kind(),
+            std::io::ErrorKind::InvalidInput
+        );
+        send_signal(child.id(), SIGKILL);
+        let _ = child.wait();
+    }
 
     #[test]
     fn names_and_signals() {
