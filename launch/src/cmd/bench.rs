@@ -292,6 +292,7 @@ id = "supervisor"
 binary = "lodestar-supervisor"
 subscribes = ["lodestar/landmarks/detections", "lodestar/control/wheel_cmd", "lodestar/operator/command"]
 publishes = ["lodestar/plan/trajectory", "lodestar/mission/status"]
+nice = 10
 {c3}
 [[process]]
 id = "controller"

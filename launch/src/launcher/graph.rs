@@ -104,6 +104,11 @@ pub struct ProcessSpec {
     /// CPUs this process is pinned to (overrides `graph.cpus`); empty = `graph.cpus`.
     #[serde(default)]
     pub cpus: Vec<usize>,
+    /// Nice value (−20..=19) set at start (`setpriority`): e.g. 10 for a process off the
+    /// latency-critical path (the supervisor) so that on a shared CPU the data path runs first.
+    /// Negative values need `CAP_SYS_NICE`. Unset = inherited.
+    #[serde(default)]
+    pub nice: Option<i32>,
     /// The process's own parameters (validated by the process's `validate_params`).
     #[serde(default)]
     pub params: toml::Table,
@@ -359,6 +364,9 @@ impl Graph {
                     "cpus",
                     format!("CPU {c} does not exist (this machine has {ncpu})"),
                 ));
+            }
+            if let Some(n) = p.nice.filter(|n| !(-20..=19).contains(n)) {
+                return Err(err(i, "nice", format!("{n} is outside -20..=19")));
             }
         }
         if let Some(ms) = &raw.mission {
@@ -790,6 +798,39 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("`graph.cpus`"), "{e}");
+    }
+
+    #[test]
+    fn nice_is_read_and_must_be_in_range() {
+        let g = parse(
+            r#"
+            [graph]
+            name = "t"
+            [[process]]
+            id = "a"
+            binary = "sh"
+            nice = 10
+            [[process]]
+            id = "b"
+            binary = "sh"
+            "#,
+        )
+        .unwrap();
+        assert_eq!(g.processes[0].nice, Some(10));
+        assert_eq!(g.processes[1].nice, None);
+        let e = parse(
+            r#"
+            [graph]
+            name = "t"
+            [[process]]
+            id = "a"
+            binary = "sh"
+            nice = 20
+            "#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`nice`") && e.contains("20"), "{e}");
     }
 
     #[test]

@@ -418,6 +418,12 @@ impl<'g> Run<'g> {
             sys::send_signal(pid, sys::SIGKILL);
             return Err(format!("cannot pin {:?} to CPUs {cpus:?}: {e}", p.id));
         }
+        if let Some(n) = p.nice
+            && let Err(e) = sys::set_nice(pid, n)
+        {
+            sys::send_signal(pid, sys::SIGKILL);
+            return Err(format!("cannot set nice {n} for {:?}: {e}", p.id));
+        }
         let ready_timeout = Duration::from_secs_f64(self.graph.meta.ready_timeout_s);
         let st = &mut self.procs[i];
         st.pid = Some(pid);
