@@ -97,19 +97,21 @@ impl<T> Clone for Topic<T> {
 }
 impl<T> Copy for Topic<T> {}
 
-/// The merged laser sweep ([`Scan`]): 10 Hz, latest value.
-pub const SCAN: Topic<Scan> = Topic::new("lodestar/scan/points", Qos::stream(2));
+/// The merged laser sweep ([`Scan`]): 10 Hz, latest value. The data-path buffers (scan,
+/// detections, estimates, commands) hold 8 samples: a consumer delayed by up to 8 periods (8 ms
+/// at 1 kHz, on a shared CPU) catches up instead of losing samples (`lodestar bench`).
+pub const SCAN: Topic<Scan> = Topic::new("lodestar/scan/points", Qos::stream(8));
 /// Landmark detections ([`LandmarkObservation`]): one per scan.
 pub const LANDMARK: Topic<LandmarkObservation> =
-    Topic::new("lodestar/landmarks/detections", Qos::stream(4));
+    Topic::new("lodestar/landmarks/detections", Qos::stream(8));
 /// Heading estimates ([`HeadingEstimate`]): one per detection.
 pub const HEADING: Topic<HeadingEstimate> =
-    Topic::new("lodestar/orientation/estimate", Qos::stream(4));
+    Topic::new("lodestar/orientation/estimate", Qos::stream(8));
 /// The plan ([`Plan`]): per goal, kept for late subscribers.
 pub const PLAN: Topic<Plan> = Topic::new("lodestar/plan/trajectory", Qos::state(2));
 /// Velocity commands ([`VelocityCommand`]): the control cycle.
 pub const COMMAND: Topic<VelocityCommand> =
-    Topic::new("lodestar/control/wheel_cmd", Qos::stream(2));
+    Topic::new("lodestar/control/wheel_cmd", Qos::stream(8));
 /// Odometry of the base ([`Odometry`]): 10 Hz (P3-DX SIP) or per simulation step.
 pub const ODOMETRY: Topic<Odometry> = Topic::new("lodestar/motor/odometry", Qos::stream(8));
 /// Simulator ground truth ([`GroundTruth`]): per simulation step, buffered for recorders.
