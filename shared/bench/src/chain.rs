@@ -123,9 +123,11 @@ impl Drop for RunDir {
 
 /// Runs one chain benchmark and returns its latency distributions.
 ///
-/// Starts `hops + subscribers` helper processes (`lodestar-bench node`), consumers first, each
-/// announcing `ready`; then tells the source to go. The source publishes `samples` scans at the
-/// configured rate (warm-up first) and a stop marker; every stage forwards it and exits. Every
+/// Starts `hops + subscribers` helper processes (`lodestar-bench node`), plus the supervisor
+/// ([`ChainConfig::has_supervisor`]), consumers first, each announcing `ready`; then tells the
+/// source to go. The source publishes `samples` scans at the configured rate (warm-up first)
+/// and a stop marker; every stage forwards it and exits (the supervisor once it came from both
+/// of its producers). Every
 /// child is reaped (SIGTERM then SIGKILL after the grace time), the run's `/dev/shm` files and
 /// folder are removed, and the sinks' records become hdrhistograms.
 pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
@@ -141,8 +143,8 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
     std::fs::create_dir_all(&dir)?;
     let cpus = available_cpus();
 
-    // Processes in start order: the extra sinks, then the main chain from the sink back to the
-    // source, so that every consumer listens before its producer connects.
+    // Processes in start order: the extra sinks, the supervisor, then the main chain from the
+    // sink back to the source, so that every consumer listens before its producer connects.
     let mut specs: Vec<StageSpec> = Vec::new();
     let base = StageSpec {
         transport: cfg.transport,
@@ -157,6 +159,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         prefix: prefix.clone(),
         dir: dir.clone(),
         buffer: cfg.buffer,
+        with_supervisor: cfg.has_supervisor(),
     };
     for b in 1..cfg.subscribers {
         specs.push(StageSpec {
@@ -164,6 +167,14 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
             branch: b,
             // Extra sinks sit after the main chain's processes in the placement.
             cpu: cfg.pin.cpu_of(cfg.hops + b, cpus),
+            ..base.clone()
+        });
+    }
+    if base.with_supervisor {
+        specs.push(StageSpec {
+            index: cfg.hops + 1,
+            // The graph pins the supervisor with the controller.
+            cpu: cfg.pin.cpu_of(3, cpus),
             ..base.clone()
         });
     }
@@ -287,7 +298,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         result.in_order &= report.in_order;
         result.stamps_monotonic &= report.stamps_monotonic;
         result.lost_wakeups += report.lost_wakeups;
-        if !spec.is_sink() {
+        if !spec.is_recorder() {
             continue;
         }
         result.dropped += sent.saturating_sub(report.received);

@@ -296,7 +296,8 @@ pub const MAX_CHAIN_HOPS: usize = lodestar_msgs::MAX_HOPS;
 pub const MAX_SUBSCRIBERS: usize = 4;
 
 /// One chain benchmark: `hops + 1` processes (source, `hops − 1` relays, a sink) plus
-/// `subscribers − 1` extra sinks on the first hop (recorder, viewer).
+/// `subscribers − 1` extra sinks on the first hop (recorder, viewer) and, with
+/// [`ChainConfig::supervisor`], the supervisor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChainConfig {
     /// The transport.
@@ -325,6 +326,16 @@ pub struct ChainConfig {
     pub helper: Option<PathBuf>,
     /// How long a run may take beyond its expected duration before its processes are killed.
     pub grace: Duration,
+    /// Run the supervisor too (default): a consumer of the observations and the commands
+    /// that runs the supervisor's state machine on each, as the graph's is woken by both. Off
+    /// the measured path, but competing for the CPU. Only with `hops >= 4` (it reads links 1
+    /// and 3).
+    #[serde(default = "default_supervisor")]
+    pub supervisor: bool,
+}
+
+fn default_supervisor() -> bool {
+    true
 }
 
 impl Default for ChainConfig {
@@ -342,6 +353,7 @@ impl Default for ChainConfig {
             buffer: 2,
             helper: None,
             grace: Duration::from_secs(10),
+            supervisor: true,
         }
     }
 }
@@ -383,6 +395,12 @@ impl ChainConfig {
             return Err(bad("samples", format!("{total} > 10 000 000")));
         }
         Ok(total)
+    }
+
+    /// Whether the run has the supervisor process ([`ChainConfig::supervisor`] and at least
+    /// the 4 hops whose links it reads).
+    pub fn has_supervisor(&self) -> bool {
+        self.supervisor && self.hops >= 4
     }
 
     /// The expected wall time of the publishing phase.

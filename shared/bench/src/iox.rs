@@ -1,6 +1,11 @@
 //! The iceoryx2 chains: `ipc::Service` with WaitSet-attached listeners, and
 //! [`FutexService`], a service variant whose events are futexes (POSIX semaphores).
 //!
+//! The stages do the same work as on the UDS transport (the real services', [`crate::work`])
+//! and send the same samples, one per hop, so the chains differ only in transport. The
+//! supervisor's two inputs (observations, commands) are two listeners in its WaitSet (`ipc`) or
+//! its one inbox (the futex variants).
+//!
 //! # The futex service variant
 //! [`FutexService`] is `iceoryx2::service::ipc::Service` with one concept swapped: its `Event`
 //! is iceoryx2-cal 0.10.0's `SemaphoreShmCountingBitSet` (a process-shared `sem_t` in the
@@ -37,10 +42,12 @@
 //!   says, `blocking_wait` fails with `InterruptSignal`, and the loop below ends cleanly.
 
 use crate::config::{IoxEvent, Transport};
-use crate::payload::{Kind, Payload, fill_scan};
+use crate::payload::Payload;
 use crate::stage::{
-    Pacer, Recorder, STOP_SEQ, StageReport, StageSpec, announce_ready, await_go, relay,
+    Consumers, Pacer, Recorder, Relay, STOP_SEQ, SUPERVISOR_LINKS, StageReport, StageSpec,
+    announce_ready, await_go, dispatch, relay,
 };
+use crate::work::{SupervisorWork, WorkError, bench_scan};
 use core::fmt::Debug;
 use core::time::Duration;
 use iceoryx2::config::Config;
@@ -54,10 +61,7 @@ use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
 use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
 use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
 use iceoryx2_cal::*;
-use lodestar_msgs::{
-    Header, HeadingEstimate, LandmarkObservation, Scan, VelocityCommand, loan_zeroed,
-    monotonic_now_ns,
-};
+use lodestar_msgs::{Header, LandmarkObservation, Scan, VelocityCommand, monotonic_now_ns};
 
 /// Defines a service variant that is `iceoryx2::service::ipc::Service` in every concept but the
 /// event (the one difference).
@@ -116,6 +120,15 @@ pub struct IoxError {
     pub step: &'static str,
     /// The iceoryx2 error, printed.
     pub detail: String,
+}
+
+impl From<WorkError> for IoxError {
+    fn from(e: WorkError) -> Self {
+        IoxError {
+            step: "stage work",
+            detail: e.to_string(),
+        }
+    }
 }
 
 fn err<E: Debug>(step: &'static str) -> impl FnOnce(E) -> IoxError {
@@ -273,9 +286,9 @@ impl<S: Service, T: Payload> Out<S, T> {
 
     /// Loans a zeroed sample, lets `fill` write it (the stamp last), sends it and rings.
     fn send_with(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IoxError> {
-        let mut s = loan_zeroed(&self.publisher).map_err(err("loan"))?;
+        let mut s = T::loan_zeroed(&self.publisher).map_err(err("loan"))?;
         fill(s.payload_mut());
-        let stop = s.payload().sample_header().seq == STOP_SEQ;
+        let stop = s.payload().header().seq == STOP_SEQ;
         s.send().map_err(err("send"))?;
         for n in &self.notifiers {
             n.notify().map_err(err("notify"))?;
@@ -287,10 +300,11 @@ impl<S: Service, T: Payload> Out<S, T> {
     }
 }
 
-/// A consumer's ports.
+/// A consumer's ports for one input: the subscriber and, unless another input's listener
+/// wakes it (one inbox per consumer), a listener.
 struct In<S: Service, T: Payload> {
     subscriber: Subscriber<S, T, ()>,
-    listener: Listener<S>,
+    listener: Option<Listener<S>>,
     _services: (
         publish_subscribe::PortFactory<S, T, ()>,
         event::PortFactory<S>,
@@ -298,7 +312,7 @@ struct In<S: Service, T: Payload> {
 }
 
 impl<S: Service, T: Payload> In<S, T> {
-    fn open(node: &Node<S>, spec: &StageSpec, link: usize) -> Result<Self, IoxError> {
+    fn open(node: &Node<S>, spec: &StageSpec, link: usize, listen: bool) -> Result<Self, IoxError> {
         let pubsub = open_pubsub::<S, T>(node, spec, link)?;
         let ev = open_event(
             node,
@@ -309,7 +323,11 @@ impl<S: Service, T: Payload> In<S, T> {
             .subscriber_builder()
             .create()
             .map_err(err("subscriber"))?;
-        let listener = ev.listener_builder().create().map_err(err("listener"))?;
+        let listener = if listen {
+            Some(ev.listener_builder().create().map_err(err("listener"))?)
+        } else {
+            None
+        };
         Ok(Self {
             subscriber,
             listener,
@@ -317,14 +335,20 @@ impl<S: Service, T: Payload> In<S, T> {
         })
     }
 
-    /// Drains the listener, then every buffered sample (stamping its receipt).
-    fn drain(
+    /// Consumes the listener's pending notifications.
+    fn drain_events(&self) -> Result<(), IoxError> {
+        if let Some(l) = &self.listener {
+            l.try_wait(|_| {}).map_err(err("listener try_wait"))?;
+        }
+        Ok(())
+    }
+
+    /// Receives every buffered sample (stamping its receipt); `on` says whether it was the
+    /// stop marker.
+    fn receive_all(
         &self,
         mut on: impl FnMut(&T, u64) -> Result<bool, IoxError>,
     ) -> Result<Drained, IoxError> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(err("listener try_wait"))?;
         let mut d = Drained::default();
         while let Some(s) = self.subscriber.receive().map_err(err("receive"))? {
             let now = monotonic_now_ns();
@@ -332,6 +356,22 @@ impl<S: Service, T: Payload> In<S, T> {
             d.samples += 1;
         }
         Ok(d)
+    }
+
+    /// Drains the listener, then every buffered sample.
+    fn drain(
+        &self,
+        on: impl FnMut(&T, u64) -> Result<bool, IoxError>,
+    ) -> Result<Drained, IoxError> {
+        self.drain_events()?;
+        self.receive_all(on)
+    }
+
+    fn listener(&self) -> Result<&Listener<S>, IoxError> {
+        self.listener.as_ref().ok_or_else(|| IoxError {
+            step: "stage",
+            detail: "an input without a listener".into(),
+        })
     }
 }
 
@@ -358,42 +398,45 @@ fn run_on<S: ChainService>(spec: &StageSpec, cfg: &Config) -> Result<StageReport
     if spec.is_source() {
         return source::<S>(&node, spec);
     }
-    let (input, output) = (spec.input_kind(), spec.output_kind());
-    macro_rules! consume {
-        ($in:ty) => {
-            match output {
-                None => consume::<S, $in, Scan>(&node, spec, false),
-                Some(Kind::Landmark) => consume::<S, $in, LandmarkObservation>(&node, spec, true),
-                Some(Kind::Heading) => consume::<S, $in, HeadingEstimate>(&node, spec, true),
-                Some(Kind::Command) => consume::<S, $in, VelocityCommand>(&node, spec, true),
-                Some(Kind::Scan) => Err(IoxError {
-                    step: "stage",
-                    detail: "only the source publishes scans".into(),
-                }),
-            }
-        };
+    dispatch(spec, Iox { node: &node, spec })
+}
+
+/// The iceoryx2 consumer loops of one stage.
+struct Iox<'a, S: Service> {
+    node: &'a Node<S>,
+    spec: &'a StageSpec,
+}
+
+impl<S: ChainService> Consumers for Iox<'_, S> {
+    type Error = IoxError;
+
+    fn relay<I: Payload, O: Payload, W: Relay<I, O>>(
+        self,
+        work: W,
+    ) -> Result<StageReport, IoxError> {
+        relay_stage::<S, I, O, W>(self.node, self.spec, work)
     }
-    match input {
-        Some(Kind::Scan) => consume!(Scan),
-        Some(Kind::Landmark) => consume!(LandmarkObservation),
-        Some(Kind::Heading) => consume!(HeadingEstimate),
-        Some(Kind::Command) => consume!(VelocityCommand),
-        None => Err(IoxError {
-            step: "stage",
-            detail: "a consumer without input".into(),
-        }),
+
+    fn sink<I: Payload>(self) -> Result<StageReport, IoxError> {
+        sink_stage::<S, I>(self.node, self.spec)
+    }
+
+    fn supervisor(self) -> Result<StageReport, IoxError> {
+        supervisor::<S>(self.node, self.spec)
     }
 }
 
 fn source<S: Service>(node: &Node<S>, spec: &StageSpec) -> Result<StageReport, IoxError> {
     let mut out = Out::<S, Scan>::open(node, spec, 0)?;
+    // The bench source's sweep, copied into every loan as `lodestar-scan` does.
+    let template = bench_scan(spec.beams);
     announce_ready().map_err(err("ready"))?;
     await_go().map_err(err("go"))?;
     let pacer = Pacer::start(spec.rate_hz);
     for seq in 0..spec.samples {
         pacer.wait_for(seq);
         out.send_with(|s| {
-            fill_scan(s, spec.beams, seq);
+            *s = *template;
             let now = monotonic_now_ns();
             s.header = Header::source(seq, spec.role(), now, now);
         })?;
@@ -412,87 +455,153 @@ fn source<S: Service>(node: &Node<S>, spec: &StageSpec) -> Result<StageReport, I
     crate::stage::finish(spec, report).map_err(err("done"))
 }
 
-/// A relay (`has_output`) or a sink reading `I` (and writing `O`).
-fn consume<S: ChainService, I: Payload, O: Payload>(
+fn input_link(spec: &StageSpec) -> Result<usize, IoxError> {
+    spec.input_link().ok_or_else(|| IoxError {
+        step: "stage",
+        detail: "a consumer without input".into(),
+    })
+}
+
+/// A relay reading `I`, doing the service's work `W`, writing `O`.
+fn relay_stage<S: ChainService, I: Payload, O: Payload, W: Relay<I, O>>(
     node: &Node<S>,
     spec: &StageSpec,
-    has_output: bool,
+    mut work: W,
 ) -> Result<StageReport, IoxError> {
-    let link = spec.input_link().unwrap_or(0);
-    let input = In::<S, I>::open(node, spec, link)?;
-    let mut output = if has_output {
-        Some(Out::<S, O>::open(node, spec, spec.index)?)
-    } else {
-        None
+    let input = In::<S, I>::open(node, spec, input_link(spec)?, true)?;
+    let mut output = Out::<S, O>::open(node, spec, spec.index)?;
+    let mut seq = 0u64;
+    let role = spec.role();
+    let mut on_sample = |s: &I, _now: u64| -> Result<bool, IoxError> {
+        let stop = s.header().seq == STOP_SEQ;
+        output.send_with(|o| relay(&mut work, s, o, seq, role))?;
+        seq += 1;
+        Ok(stop)
     };
+    announce_ready().map_err(err("ready"))?;
+    let lost = S::wait_loop(&[input.listener()?], &mut || input.drain(&mut on_sample))?;
+    let sent = output.sent;
+    let report = StageReport {
+        name: spec.name(),
+        sent,
+        received: sent,
+        in_order: true,
+        stamps_monotonic: true,
+        lost_wakeups: lost,
+        ..StageReport::default()
+    };
+    crate::stage::finish(spec, report).map_err(err("done"))
+}
+
+/// A sink reading `I`: it records every sample.
+fn sink_stage<S: ChainService, I: Payload>(
+    node: &Node<S>,
+    spec: &StageSpec,
+) -> Result<StageReport, IoxError> {
+    let input = In::<S, I>::open(node, spec, input_link(spec)?, true)?;
     let capacity = usize::try_from(spec.samples)
         .unwrap_or(usize::MAX)
         .min(1 << 24);
-    let mut rec = (!has_output).then(|| Recorder::new(spec.name(), capacity));
-    let mut seq = 0u64;
-    let role = spec.role();
-    let mut on_sample = |s: &I, now: u64| -> Result<bool, IoxError> {
-        if let Some(out) = output.as_mut() {
-            let stop = s.sample_header().seq == STOP_SEQ;
-            out.send_with(|o| relay(s, o, seq, role))?;
-            seq += 1;
+    let mut rec = Recorder::new(spec.name(), capacity);
+    let mut on_sample =
+        |s: &I, now: u64| -> Result<bool, IoxError> { Ok(rec.record(s.header(), now)) };
+    announce_ready().map_err(err("ready"))?;
+    let lost = S::wait_loop(&[input.listener()?], &mut || input.drain(&mut on_sample))?;
+    let mut report = rec.finish(&spec.record_path()).map_err(err("records"))?;
+    report.lost_wakeups = lost;
+    crate::stage::finish(spec, report).map_err(err("done"))
+}
+
+/// The supervisor: the observations and the commands, woken by either (two listeners in the
+/// WaitSet, or its one inbox), the supervisor's state machine on each; ends once the stop
+/// marker came on both.
+fn supervisor<S: ChainService>(node: &Node<S>, spec: &StageSpec) -> Result<StageReport, IoxError> {
+    let [obs_link, cmd_link] = SUPERVISOR_LINKS;
+    let observations = In::<S, LandmarkObservation>::open(node, spec, obs_link, true)?;
+    // One inbox per consumer: the observations' listener is woken by the commands too.
+    let commands = In::<S, VelocityCommand>::open(node, spec, cmd_link, !inbox_events(spec))?;
+    let mut work = SupervisorWork::new()?;
+    let mut stopped = [false; 2];
+    let mut received = 0u64;
+    let mut on_wake = || -> Result<Drained, IoxError> {
+        observations.drain_events()?;
+        commands.drain_events()?;
+        // Observations first (the graph's supervisor drains them before the commands).
+        let o = observations.receive_all(|s, _| {
+            let stop = s.header.seq == STOP_SEQ;
+            if !stop {
+                work.on_observation(s);
+            }
             Ok(stop)
-        } else if let Some(r) = rec.as_mut() {
-            Ok(r.record(s.sample_header(), now))
-        } else {
-            Ok(false)
-        }
+        })?;
+        let c = commands.receive_all(|s, _| {
+            let stop = s.header.seq == STOP_SEQ;
+            if !stop {
+                work.on_command(s);
+            }
+            Ok(stop)
+        })?;
+        stopped[0] |= o.stop;
+        stopped[1] |= c.stop;
+        let samples = o.samples + c.samples;
+        received += samples - u64::from(o.stop) - u64::from(c.stop);
+        Ok(Drained {
+            samples,
+            stop: stopped[0] && stopped[1],
+        })
     };
     announce_ready().map_err(err("ready"))?;
-    let lost = S::wait_loop(&input.listener, &mut || input.drain(&mut on_sample))?;
-    let received_sent = output.as_ref().map_or(0, |o| o.sent);
-    let mut report = match rec {
-        Some(r) => r.finish(&spec.record_path()).map_err(err("records"))?,
-        None => StageReport {
-            name: spec.name(),
-            sent: received_sent,
-            received: received_sent,
-            in_order: true,
-            stamps_monotonic: true,
-            ..StageReport::default()
-        },
+    let mut listeners = vec![observations.listener()?];
+    if let Some(l) = &commands.listener {
+        listeners.push(l);
+    }
+    let lost = S::wait_loop(&listeners, &mut on_wake)?;
+    let report = StageReport {
+        name: spec.name(),
+        received,
+        in_order: true,
+        stamps_monotonic: true,
+        lost_wakeups: lost,
+        ..StageReport::default()
     };
-    report.lost_wakeups = lost;
     crate::stage::finish(spec, report).map_err(err("done"))
 }
 
 /// How a chain's consumer blocks on its listener, per service variant.
 pub trait ChainService: Service {
-    /// Blocks for wake-ups and calls `on_wake` (a drain) after each until it finds the stop
-    /// marker, a signal arrives, or an error. Returns the number of **lost wake-ups**: drains
-    /// that were not woken by the listener (a missed deadline) and still found samples.
+    /// Blocks for wake-ups of `listeners` and calls `on_wake` (a drain of every input) after
+    /// each until it finds the stop marker, a signal arrives, or an error. Returns the number of
+    /// **lost wake-ups**: drains that were not woken by a listener (a missed deadline) and still
+    /// found samples.
     fn wait_loop(
-        listener: &Listener<Self>,
+        listeners: &[&Listener<Self>],
         on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
     ) -> Result<u64, IoxError>;
 }
 
 impl ChainService for ipc::Service {
-    /// The graph's pattern: the listener in a WaitSet with a deadline (the watchdog).
+    /// The graph's pattern: the listeners in a WaitSet, each with a deadline (the watchdog).
     ///
     /// A missed deadline drains too: iceoryx2 0.10.0's event can lose a wake-up for a WaitSet
     /// (see the crate README), and then only the deadline brings the samples in.
     fn wait_loop(
-        listener: &Listener<Self>,
+        listeners: &[&Listener<Self>],
         on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
     ) -> Result<u64, IoxError> {
         let ws = WaitSetBuilder::new()
             .create::<ipc::Service>()
             .map_err(err("waitset"))?;
-        let guard = ws
-            .attach_deadline(listener, DEADLINE)
+        let guards = listeners
+            .iter()
+            .map(|l| ws.attach_deadline(*l, DEADLINE))
+            .collect::<Result<Vec<_>, _>>()
             .map_err(err("waitset attach"))?;
         let mut failure = None;
         let mut lost = 0u64;
         let result = ws.wait_and_process(|id| {
-            let woken = id.has_event_from(&guard);
+            let woken = guards.iter().any(|g| id.has_event_from(g));
             // A missed deadline (no wake-up for DEADLINE) is the watchdog; drain anyway.
-            if woken || id.has_missed_deadline(&guard) {
+            if woken || guards.iter().any(|g| id.has_missed_deadline(g)) {
                 match on_wake() {
                     Ok(d) => {
                         if !woken && d.samples > 0 {
@@ -523,9 +632,10 @@ impl ChainService for FutexTimedService {
     /// zero velocity there). A drain that finds samples although the wait timed out counts as
     /// a lost wake-up.
     fn wait_loop(
-        listener: &Listener<Self>,
+        listeners: &[&Listener<Self>],
         on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
     ) -> Result<u64, IoxError> {
+        let listener = one_inbox(listeners)?;
         let mut lost = 0u64;
         loop {
             let mut woken = false;
@@ -549,9 +659,10 @@ impl ChainService for FutexTimedService {
 impl ChainService for FutexService {
     /// `blocking_wait` (`sem_wait`): the only blocking wait a futex listener has; no deadline.
     fn wait_loop(
-        listener: &Listener<Self>,
+        listeners: &[&Listener<Self>],
         on_wake: &mut dyn FnMut() -> Result<Drained, IoxError>,
     ) -> Result<u64, IoxError> {
+        let listener = one_inbox(listeners)?;
         loop {
             if let Err(e) = listener.blocking_wait(|_| {}) {
                 // SIGTERM / SIGINT interrupt sem_wait: end like a WaitSet would.
@@ -564,5 +675,19 @@ impl ChainService for FutexService {
                 return Ok(0);
             }
         }
+    }
+}
+
+/// The one listener (inbox) of a futex consumer: it cannot wait on more.
+fn one_inbox<'a, S: Service>(listeners: &[&'a Listener<S>]) -> Result<&'a Listener<S>, IoxError> {
+    match listeners {
+        [l] => Ok(*l),
+        _ => Err(IoxError {
+            step: "wait",
+            detail: format!(
+                "a futex listener waits alone: {} listeners given",
+                listeners.len()
+            ),
+        }),
     }
 }

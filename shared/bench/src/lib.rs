@@ -3,8 +3,13 @@
 //! - **The floor** ([`floor`]): a raw two-process blocking ping-pong (eventfd or futex on
 //!   shared memory), one-way latency, CPU placement `same` / `split` / `none`.
 //! - **Chains** ([`run_chain`]): `hops + 1` processes shaped like the graph's data path (scan →
-//!   landmarks → orientation → control → motor, optionally 3 subscribers of the scan), carrying
-//!   the real `lodestar-msgs` samples with per-hop stamps in their headers, over
+//!   landmarks → orientation → control → motor, optionally 3 subscribers of the scan) plus the
+//!   supervisor (fed the observations and the commands, as the graph's), carrying the real
+//!   `lodestar-msgs` samples with per-hop stamps in their headers. Every stage does the real
+//!   service's per-sample work with the bench graph's configuration ([`work`]: the bench
+//!   source's sweep, detector + tracker, geometric heading estimator, the primitive executor on
+//!   the supervisor's plan, the supervisor's state machine), so the chains compare transports,
+//!   not workloads. Over
 //!   - `uds-bincode` ([`uds`]): bincode over Unix domain stream sockets, blocking reads;
 //!   - iceoryx2 ([`iox`]): `ipc::Service` with `event_id_max_value` 255 / 1 / 0 and WaitSet
 //!     deadlines; [`iox::FutexService`], a service variant with iceoryx2-cal's semaphore (futex)
@@ -17,8 +22,10 @@
 //! # Layout
 //! - [`config`]: [`ChainConfig`], [`Transport`], [`Pin`], [`Rate`] and their parsing.
 //! - [`chain`]: [`run_chain`] (the parent side: spawn, go, reap, clean, histograms).
-//! - [`stage`]: one process of a chain ([`StageSpec`]), the relay work, sink records.
-//! - [`payload`]: the samples' relay work and their hand-written bincode wire format.
+//! - [`stage`]: one process of a chain ([`StageSpec`]), the relay step, sink records, the
+//!   dispatch of a consumer to its work.
+//! - [`work`]: the real services' per-sample work, configured as in the bench graph.
+//! - [`payload`]: the samples and their hand-written bincode wire format.
 //! - [`uds`], [`iox`]: the transports' stage loops.
 //! - [`futex_event`]: the futex event with a blocking timed wait.
 //! - [`floor`]: the ping-pong.
@@ -45,6 +52,7 @@ pub mod report;
 pub mod stage;
 pub mod sys;
 pub mod uds;
+pub mod work;
 
 pub use chain::{ChainError, run_chain};
 pub use config::{ChainConfig, Pin, Rate, Transport};
@@ -64,8 +72,8 @@ pub enum NodeSpec {
     Floor(floor::FloorSpec),
 }
 
-/// Runs a helper process: parses `json`, pins, runs the stage or floor side. The error is a
-/// printable message (the helper exits 1 with it).
+/// Runs a helper process: parses `json`, pins (and renices the supervisor), runs the stage or
+/// floor side. The error is a printable message (the helper exits 1 with it).
 pub fn run_node(json: &str) -> Result<(), String> {
     let spec: NodeSpec = serde_json::from_str(json).map_err(|e| format!("bad node spec: {e}"))?;
     match spec {
@@ -73,6 +81,11 @@ pub fn run_node(json: &str) -> Result<(), String> {
         NodeSpec::Stage(s) => {
             if let Some(cpu) = s.cpu {
                 sys::pin_to_cpu(cpu).map_err(|e| format!("{}: pin to cpu {cpu}: {e}", s.name()))?;
+            }
+            if s.is_supervisor() {
+                let nice = stage::SUPERVISOR_NICE;
+                lodestar_node::sys::set_nice(std::process::id(), nice)
+                    .map_err(|e| format!("{}: nice {nice}: {e}", s.name()))?;
             }
             let report = match s.transport {
                 Transport::UdsBincode => uds::run_stage(&s).map_err(|e| e.to_string()),

@@ -1,10 +1,11 @@
 //! The samples a benchmark chain carries, and their bincode wire format for the UDS transport.
 //!
-//! A chain is the graph's data path: `scan` publishes [`Scan`]s, the next stage turns each into
-//! a [`LandmarkObservation`], the next into a [`HeadingEstimate`], every later stage into a
-//! [`VelocityCommand`]. Each relay does the same small, transport-independent work on every
-//! transport: it reads its input ([`Payload::digest`], for a scan a pass over every beam, as
-//! the detector would) and writes its output from it ([`Payload::fill`]).
+//! A chain is the graph's data path: `scan` publishes [`Scan`]s, `landmarks` turns each into a
+//! [`LandmarkObservation`], `orientation` into a [`HeadingWithObservation`] (the
+//! [`HeadingEstimate`] plus the observation it derives from: what the controller needs, in one
+//! message per hop), `control` into a [`VelocityCommand`], any later relay forwards the command.
+//! The work each stage does on its input is the real service's ([`crate::work`]); this module
+//! only defines the samples and how they travel.
 //!
 //! # The UDS wire format (bincode 2, written field by field)
 //! The samples have no serde (they are `#[repr(C)]` iceoryx2 payloads), so each one is encoded
@@ -13,15 +14,19 @@
 //! `#[derive(Encode, Decode)]` on a mirror struct would emit, without building the mirror.
 //! Only the meaningful part is sent: the header's `hop_count` hops and a scan's `beam_count`
 //! beams as three length-prefixed sequences, so a 256-beam scan is ~2.5 KB on the wire and a
-//! 2048-beam scan ~18.7 KB. Decoding writes straight into a reused sample (no allocation per
-//! message) and rejects anything inconsistent (too many hops or beams, trailing bytes) with
-//! an error instead of panicking.
+//! 2048-beam scan ~18.7 KB; a [`HeadingWithObservation`] is the two samples' encodings one
+//! after the other. Decoding writes straight into a reused sample (no allocation per message)
+//! and rejects anything inconsistent (too many hops or beams, trailing bytes) with an error
+//! instead of panicking.
 
 use bincode::de::{Decode, Decoder};
 use bincode::enc::{Encode, Encoder};
 use bincode::error::{DecodeError, EncodeError};
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::service::Service;
 use lodestar_msgs::{
-    HeadingEstimate, Hop, LandmarkObservation, MAX_HOPS, SCAN_MAX_BEAMS, Sample, Scan,
+    Header, HeadingEstimate, Hop, LandmarkObservation, MAX_HOPS, SCAN_MAX_BEAMS, Sample, Scan,
     VelocityCommand,
 };
 
@@ -38,7 +43,7 @@ pub enum Kind {
     Scan,
     /// [`LandmarkObservation`].
     Landmark,
-    /// [`HeadingEstimate`].
+    /// [`HeadingWithObservation`].
     Heading,
     /// [`VelocityCommand`].
     Command,
@@ -56,16 +61,93 @@ impl Kind {
     }
 }
 
-/// A sample type a chain can carry: the relay work and the hand-written bincode encoding.
-pub trait Payload: Sample {
-    /// Reads the sample as a consumer would (a scan: every beam) and condenses it to a number.
-    fn digest(&self) -> f64;
-    /// Writes the payload fields (not the header) from an upstream digest.
-    fn fill(&mut self, digest: f64);
+/// A sample type a chain can carry: a `#[repr(C)]` iceoryx2 payload starting with a
+/// [`Header`], with its hand-written bincode encoding.
+pub trait Payload: Copy + core::fmt::Debug + ZeroCopySend + 'static {
+    /// The all-zero value.
+    const ZERO: Self;
+    /// The header (the message's hop stamps).
+    fn header(&self) -> &Header;
+    /// The header, mutable.
+    fn header_mut(&mut self) -> &mut Header;
     /// Encodes the sample (bincode, field by field).
     fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError>;
     /// Decodes into `self`, overwriting every field the encoding carries.
     fn decode_wire<D: Decoder<Context = ()>>(&mut self, d: &mut D) -> Result<(), DecodeError>;
+    /// Loans a sample from `publisher` with its payload zeroed (in place, without a stack
+    /// temporary, for the `lodestar-msgs` samples).
+    fn loan_zeroed<S: Service>(
+        publisher: &iceoryx2::port::publisher::Publisher<S, Self, ()>,
+    ) -> Result<SampleMut<S, Self, ()>, iceoryx2::port::LoanError>;
+}
+
+/// Implements the [`Payload`] plumbing of a `lodestar-msgs` [`Sample`] (its encoding is
+/// written by hand below).
+macro_rules! msg_payload {
+    ($ty:ty) => {
+        const ZERO: Self = <$ty as Sample>::ZEROED;
+        fn header(&self) -> &Header {
+            &self.header
+        }
+        fn header_mut(&mut self) -> &mut Header {
+            &mut self.header
+        }
+        fn loan_zeroed<S: Service>(
+            publisher: &iceoryx2::port::publisher::Publisher<S, Self, ()>,
+        ) -> Result<SampleMut<S, Self, ()>, iceoryx2::port::LoanError> {
+            lodestar_msgs::loan_zeroed(publisher)
+        }
+    };
+}
+
+/// What the orientation stage sends the control stage: the heading estimate and the landmark
+/// observation it derives from, in one message.
+///
+/// In the graph the controller is woken by the estimate only and reads the observation of the
+/// same source stamp from shared memory (`lodestar_node::Reader`); a conventional design sends
+/// what the next stage needs in one message per hop, so the chain does that, on every transport.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lodestar-bench.HeadingWithObservation.v1")]
+pub struct HeadingWithObservation {
+    /// The estimate; its header is the message's.
+    pub heading: HeadingEstimate,
+    /// The observation the estimate derives from (its own header included).
+    pub observation: LandmarkObservation,
+}
+
+const _: () = assert!(core::mem::offset_of!(HeadingWithObservation, heading) == 0);
+
+impl Payload for HeadingWithObservation {
+    const ZERO: Self = HeadingWithObservation {
+        heading: <HeadingEstimate as Sample>::ZEROED,
+        observation: <LandmarkObservation as Sample>::ZEROED,
+    };
+
+    fn header(&self) -> &Header {
+        &self.heading.header
+    }
+
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.heading.header
+    }
+
+    fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
+        self.heading.encode_wire(e)?;
+        self.observation.encode_wire(e)
+    }
+
+    fn decode_wire<D: Decoder<Context = ()>>(&mut self, d: &mut D) -> Result<(), DecodeError> {
+        self.heading.decode_wire(d)?;
+        self.observation.decode_wire(d)
+    }
+
+    fn loan_zeroed<S: Service>(
+        publisher: &iceoryx2::port::publisher::Publisher<S, Self, ()>,
+    ) -> Result<SampleMut<S, Self, ()>, iceoryx2::port::LoanError> {
+        // 352 bytes: written through a stack value (the big samples are zeroed in place).
+        Ok(publisher.loan_uninit()?.write_payload(Self::ZERO))
+    }
 }
 
 /// Encodes `sample` into `buf`; returns the length.
@@ -117,7 +199,7 @@ impl bincode::de::read::Reader for Bytes<'_> {
     }
 }
 
-fn encode_header<E: Encoder>(h: &lodestar_msgs::Header, e: &mut E) -> Result<(), EncodeError> {
+fn encode_header<E: Encoder>(h: &Header, e: &mut E) -> Result<(), EncodeError> {
     h.seq.encode(e)?;
     h.source_stamp_ns.encode(e)?;
     h.hops_dropped.encode(e)?;
@@ -130,10 +212,7 @@ fn encode_header<E: Encoder>(h: &lodestar_msgs::Header, e: &mut E) -> Result<(),
     Ok(())
 }
 
-fn decode_header<D: Decoder<Context = ()>>(
-    h: &mut lodestar_msgs::Header,
-    d: &mut D,
-) -> Result<(), DecodeError> {
+fn decode_header<D: Decoder<Context = ()>>(h: &mut Header, d: &mut D) -> Result<(), DecodeError> {
     h.seq = u64::decode(d)?;
     h.source_stamp_ns = u64::decode(d)?;
     h.hops_dropped = u8::decode(d)?;
@@ -167,20 +246,7 @@ fn decode_len<D: Decoder<Context = ()>>(d: &mut D, max: usize) -> Result<usize, 
 }
 
 impl Payload for Scan {
-    fn digest(&self) -> f64 {
-        let mut sum = 0.0f64;
-        for b in self.beams() {
-            if b.valid {
-                sum += f64::from(b.range_m);
-            }
-        }
-        sum
-    }
-
-    fn fill(&mut self, digest: f64) {
-        // A scan is only ever produced by the source; see `fill_scan`.
-        self.sensors[0].range_max_m = digest as f32;
-    }
+    msg_payload!(Scan);
 
     fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
         encode_header(&self.header, e)?;
@@ -189,13 +255,15 @@ impl Payload for Scan {
         self.range_m[..n].encode(e)?;
         self.bearing_rad[..n].encode(e)?;
         self.valid[..n].encode(e)?;
+        // Every field of every sensor (the detector reads the range limits, the mounting and
+        // the beam timing).
         for s in self.sensors() {
-            s.stamp_ns.encode(e)?;
-            s.first_beam.encode(e)?;
-            s.beam_count.encode(e)?;
-            s.angle_increment_rad.encode(e)?;
-            s.range_max_m.encode(e)?;
-            s.status.encode(e)?;
+            (s.stamp_ns, s.device_stamp_ms, s.first_beam, s.beam_count).encode(e)?;
+            (s.mount_x_m, s.mount_y_m, s.mount_yaw_rad).encode(e)?;
+            (s.angle_increment_rad, s.range_min_m, s.range_max_m).encode(e)?;
+            s.serial.encode(e)?;
+            (s.status, s.upside_down, s.full_circle).encode(e)?;
+            (s.time_offset_s, s.time_increment_s).encode(e)?;
         }
         Ok(())
     }
@@ -225,51 +293,20 @@ impl Payload for Scan {
         }
         self.beam_count = n as u32;
         for s in &mut self.sensors[..usize::from(sensors)] {
-            s.stamp_ns = u64::decode(d)?;
-            s.first_beam = u32::decode(d)?;
-            s.beam_count = u32::decode(d)?;
-            s.angle_increment_rad = f32::decode(d)?;
-            s.range_max_m = f32::decode(d)?;
-            s.status = u8::decode(d)?;
+            (s.stamp_ns, s.device_stamp_ms, s.first_beam, s.beam_count) = Decode::decode(d)?;
+            (s.mount_x_m, s.mount_y_m, s.mount_yaw_rad) = Decode::decode(d)?;
+            (s.angle_increment_rad, s.range_min_m, s.range_max_m) = Decode::decode(d)?;
+            s.serial = Decode::decode(d)?;
+            (s.status, s.upside_down, s.full_circle) = Decode::decode(d)?;
+            (s.time_offset_s, s.time_increment_s) = Decode::decode(d)?;
+            s.reserved = 0;
         }
         Ok(())
     }
 }
 
-/// Writes a synthetic `beams`-beam sweep (one sensor, a wall with a cylinder) into `scan`,
-/// leaving the header alone. `seq` varies the ranges a little from sweep to sweep.
-pub fn fill_scan(scan: &mut Scan, beams: usize, seq: u64) {
-    let n = beams.min(SCAN_MAX_BEAMS);
-    let step = core::f32::consts::TAU / n.max(1) as f32;
-    let wobble = (seq % 7) as f32 * 1e-3;
-    for i in 0..n {
-        scan.range_m[i] = 3.0 + wobble + if (i % 97) < 5 { -1.0 } else { 0.0 };
-        scan.bearing_rad[i] = -core::f32::consts::PI + step * i as f32;
-        scan.valid[i] = u8::from(i % 31 != 0);
-    }
-    scan.beam_count = n as u32;
-    scan.sensor_count = 1;
-    scan.sensors[0].beam_count = n as u32;
-    scan.sensors[0].angle_increment_rad = step;
-    scan.sensors[0].range_max_m = 5.6;
-    scan.sensors[0].status = lodestar_msgs::SensorStatus::Ok.into();
-}
-
 impl Payload for LandmarkObservation {
-    fn digest(&self) -> f64 {
-        self.x_m + self.y_m
-    }
-
-    fn fill(&mut self, digest: f64) {
-        self.x_m = digest * 1e-3;
-        self.y_m = 0.5;
-        self.range_m = self.x_m.hypot(self.y_m);
-        self.bearing_rad = self.y_m.atan2(self.x_m);
-        self.radius_m = 0.1;
-        self.beam_count = 12;
-        self.status = lodestar_msgs::LandmarkStatus::Detected.into();
-        self.lost_reason = lodestar_msgs::LostReason::None.into();
-    }
+    msg_payload!(LandmarkObservation);
 
     fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
         encode_header(&self.header, e)?;
@@ -303,17 +340,7 @@ impl Payload for LandmarkObservation {
 }
 
 impl Payload for HeadingEstimate {
-    fn digest(&self) -> f64 {
-        self.yaw_rad
-    }
-
-    fn fill(&mut self, digest: f64) {
-        self.delta_yaw_rad = digest * 1e-4;
-        self.yaw_rad += self.delta_yaw_rad;
-        self.update_count = self.update_count.wrapping_add(1);
-        self.source = lodestar_msgs::HeadingSource::try_from(1u8).map_or(0, u8::from);
-        self.quality = lodestar_msgs::HeadingQuality::try_from(1u8).map_or(0, u8::from);
-    }
+    msg_payload!(HeadingEstimate);
 
     fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
         encode_header(&self.header, e)?;
@@ -341,19 +368,7 @@ impl Payload for HeadingEstimate {
 }
 
 impl Payload for VelocityCommand {
-    fn digest(&self) -> f64 {
-        self.v_left_m_s - self.v_right_m_s
-    }
-
-    fn fill(&mut self, digest: f64) {
-        self.v_m_s = 0.3;
-        self.omega_rad_s = digest.clamp(-1.0, 1.0);
-        self.v_left_m_s = self.v_m_s - 0.165 * self.omega_rad_s;
-        self.v_right_m_s = self.v_m_s + 0.165 * self.omega_rad_s;
-        self.v_sat_m_s = self.v_m_s;
-        self.omega_sat_rad_s = self.omega_rad_s;
-        self.mode = lodestar_msgs::CommandMode::try_from(1u8).map_or(0, u8::from);
-    }
+    msg_payload!(VelocityCommand);
 
     fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
         encode_header(&self.header, e)?;
@@ -413,20 +428,23 @@ mod tests {
     fn round_trip<T: Payload + PartialEq>(v: &T) -> (T, usize) {
         let mut buf = vec![0u8; MAX_WIRE_BYTES];
         let n = encode_into(v, &mut buf).unwrap();
-        let mut out = T::ZEROED;
+        let mut out = T::ZERO;
         decode_into(&buf[..n], &mut out).unwrap();
         (out, n)
     }
 
+    fn sweep(beams: usize) -> Box<Scan> {
+        crate::work::bench_scan(beams)
+    }
+
     #[test]
     fn scans_round_trip_and_sizes_follow_the_beams() {
-        let mut s = Box::new(Scan::ZEROED);
+        let mut s = sweep(256);
         s.header = Header::source(3, NodeRole::Scan, 10, 11);
-        fill_scan(&mut s, 256, 3);
         let (out, n256) = round_trip(&*s);
         assert_eq!(out, *s);
-        assert!(s.digest() > 0.0);
-        fill_scan(&mut s, 2048, 4);
+        let mut s = sweep(2048);
+        s.header = Header::source(4, NodeRole::Scan, 10, 11);
         let (out, n2048) = round_trip(&*s);
         assert_eq!(out, *s);
         assert!(n256 < 2_700, "{n256}");
@@ -443,15 +461,28 @@ mod tests {
         );
         let mut l = LandmarkObservation::ZEROED;
         l.header = h;
-        l.fill(1234.0);
+        l.x_m = 1.234;
+        l.y_m = 0.5;
+        l.beam_count = 12;
+        l.status = lodestar_msgs::LandmarkStatus::Detected.into();
         assert_eq!(round_trip(&l).0, l);
         let mut hd = HeadingEstimate::ZEROED;
-        hd.header = h;
-        hd.fill(0.5);
+        hd.header = Header::derive_from(&h, 3, NodeRole::Orientation, 10);
+        hd.yaw_rad = 0.5;
+        hd.update_count = 7;
         assert_eq!(round_trip(&hd).0, hd);
+        let both = HeadingWithObservation {
+            heading: hd,
+            observation: l,
+        };
+        let (out, n) = round_trip(&both);
+        assert_eq!(out, both);
+        assert_eq!(out.header(), &hd.header);
+        assert_eq!(n, round_trip(&hd).1 + round_trip(&l).1);
         let mut c = VelocityCommand::ZEROED;
         c.header = h;
-        c.fill(0.2);
+        c.v_m_s = 0.3;
+        c.omega_rad_s = -0.2;
         assert_eq!(round_trip(&c).0, c);
     }
 
@@ -466,7 +497,10 @@ mod tests {
         let n = encode_into(&c, &mut buf).unwrap();
         assert!(decode_into(&buf[..n + 1], &mut c).is_err()); // trailing byte
         assert!(decode_into(&buf[..n - 1], &mut c).is_err()); // truncated
-        fill_scan(&mut s, 10, 0);
+        let mut both = HeadingWithObservation::ZERO;
+        let n = encode_into(&both, &mut buf).unwrap();
+        assert!(decode_into(&buf[..n - 1], &mut both).is_err()); // the observation cut short
+        let s = sweep(10);
         let mut small = [0u8; 16];
         assert!(encode_into(&*s, &mut small).is_err());
     }

@@ -1,5 +1,18 @@
 //! One process of a chain: its place ([`StageSpec`]), the transport-independent work of a source,
-//! relay and sink, and the child side of the parent protocol.
+//! relay, sink and the supervisor, and the child side of the parent protocol.
+//!
+//! # The stages' work
+//! Every relay does the real service's per-sample work ([`crate::work`], through [`Relay`]):
+//! `landmarks` runs the detector and tracker on the scan, `orientation` the geometric heading
+//! estimator, `control` the primitive executor on the supervisor's plan; later relays (chains
+//! of more than 4 hops) forward the command. Each stamps its hop last, after the work
+//! ([`relay`]). With [`StageSpec::with_supervisor`] (the default chain, see
+//! [`ChainConfig::supervisor`](crate::ChainConfig::supervisor)) a `supervisor` process
+//! consumes the observations (link 1) and the commands (link 3) as the graph's does and runs its
+//! state machine on each, at the graph's nice value ([`SUPERVISOR_NICE`]); it is not on the
+//! measured path, but competes for the CPU. The stop marker is forwarded by every relay and
+//! ends every consumer (the supervisor once it came on both of its inputs). [`dispatch`] picks
+//! a consumer's work from its place.
 //!
 //! # Parent protocol (stdin/stdout lines, control path only)
 //! A child sets up its endpoints, prints `ready`, and (the source only) waits for a `go` line on
@@ -9,14 +22,25 @@
 //! itself never touches these pipes.
 
 use crate::config::Transport;
-use crate::payload::{Kind, Payload};
-use lodestar_msgs::{Header, MAX_HOPS, NodeRole, monotonic_now_ns};
+use crate::payload::{HeadingWithObservation, Kind, Payload};
+use crate::work::{ControlWork, LandmarksWork, OrientationWork, WorkError};
+use lodestar_msgs::{
+    Header, LandmarkObservation, MAX_HOPS, NodeRole, Scan, VelocityCommand, monotonic_now_ns,
+};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Read, Write};
 use std::path::PathBuf;
 
 /// `Header::seq` of the stop marker that ends a run (forwarded by every relay).
 pub const STOP_SEQ: u64 = u64::MAX;
+
+/// The links the supervisor reads: the observations (landmarks → orientation) and the commands
+/// (control → motor), as the graph's supervisor subscribes to both.
+pub const SUPERVISOR_LINKS: [usize; 2] = [1, 3];
+
+/// The supervisor's nice value: the bench graph's (`nice = 10`, so that the data path goes
+/// first on a shared CPU).
+pub const SUPERVISOR_NICE: i32 = 10;
 
 /// Where one process sits in a chain and what it does.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +69,10 @@ pub struct StageSpec {
     pub dir: PathBuf,
     /// iceoryx2 subscriber buffer.
     pub buffer: usize,
+    /// The chain has the supervisor (index `hops + 1`), a consumer of [`SUPERVISOR_LINKS`]
+    /// (needs `hops >= 4`).
+    #[serde(default)]
+    pub with_supervisor: bool,
 }
 
 impl StageSpec {
@@ -53,13 +81,29 @@ impl StageSpec {
         self.index == 0
     }
 
-    /// Whether this process is a sink (the last stage or an extra subscriber).
+    /// Whether this process is a sink (the last stage, an extra subscriber, the supervisor):
+    /// it publishes nothing and ends on the stop marker.
     pub fn is_sink(&self) -> bool {
         self.index >= self.hops || self.branch > 0
     }
 
-    /// The link this process reads (`None` for the source).
+    /// Whether this process is the supervisor (index `hops + 1`).
+    pub fn is_supervisor(&self) -> bool {
+        self.with_supervisor && self.branch == 0 && self.index == self.hops + 1
+    }
+
+    /// Whether this process is a sink that records what it receives (every sink but the
+    /// supervisor).
+    pub fn is_recorder(&self) -> bool {
+        self.is_sink() && !self.is_supervisor()
+    }
+
+    /// The link this process reads (`None` for the source and the supervisor, which reads
+    /// [`SUPERVISOR_LINKS`]).
     pub fn input_link(&self) -> Option<usize> {
+        if self.is_supervisor() {
+            return None;
+        }
         self.index.checked_sub(1)
     }
 
@@ -69,22 +113,29 @@ impl StageSpec {
     }
 
     /// The stage's name: `scan`, `landmarks`, `orientation`, `control`, `relayN`, the final
-    /// sink `motor`; extra sinks `recorder`, `viewer`, `sinkN`.
+    /// sink `motor`; extra sinks `recorder`, `viewer`, `sinkN`; `supervisor`.
     pub fn name(&self) -> String {
         stage_name(self.hops, self.index, self.branch)
     }
 
-    /// The (index, branch) of every consumer of `link`.
+    /// The (index, branch) of every consumer of `link` (the supervisor last).
     pub fn consumers_of(&self, link: usize) -> Vec<(usize, usize)> {
-        if link == 0 {
+        let mut c = if link == 0 {
             (0..self.subscribers).map(|b| (1, b)).collect()
         } else {
             vec![(link + 1, 0)]
+        };
+        if self.with_supervisor && SUPERVISOR_LINKS.contains(&link) {
+            c.push((self.hops + 1, 0));
         }
+        c
     }
 
-    /// The role stamped into this stage's hop.
+    /// The role stamped into this stage's hop (the supervisor stamps none).
     pub fn role(&self) -> NodeRole {
+        if self.is_supervisor() {
+            return NodeRole::Mission;
+        }
         match self.index {
             0 => NodeRole::Scan,
             1 => NodeRole::Landmarks,
@@ -100,9 +151,10 @@ impl StageSpec {
             .join(format!("rec-{}-{}.bin", self.index, self.branch))
     }
 
-    /// The UDS socket of consumer (`index`, `branch`).
-    pub fn socket_path(&self, index: usize, branch: usize) -> PathBuf {
-        self.dir.join(format!("in-{index}-{branch}.sock"))
+    /// The UDS socket on which consumer `(index, branch)` reads `link` (the supervisor has
+    /// one per input).
+    pub fn socket_path(&self, (index, branch): (usize, usize), link: usize) -> PathBuf {
+        self.dir.join(format!("in-{index}-{branch}-{link}.sock"))
     }
 
     /// Sample type read by this process.
@@ -116,7 +168,8 @@ impl StageSpec {
     }
 }
 
-/// The name of stage `index` / `branch` in a chain of `hops` links.
+/// The name of stage `index` / `branch` in a chain of `hops` links (index `hops + 1` is the
+/// supervisor).
 pub fn stage_name(hops: usize, index: usize, branch: usize) -> String {
     const MAIN: [&str; 4] = ["scan", "landmarks", "orientation", "control"];
     const EXTRA: [&str; 3] = ["", "recorder", "viewer"];
@@ -124,6 +177,9 @@ pub fn stage_name(hops: usize, index: usize, branch: usize) -> String {
         return EXTRA
             .get(branch)
             .map_or_else(|| format!("sink{branch}"), |s| s.to_string());
+    }
+    if index > hops {
+        return "supervisor".to_string();
     }
     if index >= hops {
         return "motor".to_string();
@@ -283,14 +339,97 @@ impl Recorder {
     }
 }
 
-/// A relay's work on one input: read it, fill the output, then stamp the output's header last
-/// (so the hop includes the work). `seq` is this relay's own sequence number.
-pub fn relay<In: Payload, Out: Payload>(input: &In, out: &mut Out, seq: u64, role: NodeRole) {
-    let up = *input.sample_header();
-    let digest = input.digest();
-    out.fill(digest);
-    let seq = if up.seq == STOP_SEQ { STOP_SEQ } else { seq };
-    *out.sample_header_mut() = Header::derive_from(&up, seq, role, monotonic_now_ns());
+/// A relay's per-sample work: the real service's ([`crate::work`]), from input type `I` to
+/// output type `O`.
+pub trait Relay<I: Payload, O: Payload> {
+    /// Writes `out`'s payload (not its header) from `input`.
+    fn work(&mut self, input: &I, out: &mut O);
+}
+
+impl Relay<Scan, LandmarkObservation> for LandmarksWork {
+    fn work(&mut self, input: &Scan, out: &mut LandmarkObservation) {
+        self.on_scan(input, out);
+    }
+}
+
+impl Relay<LandmarkObservation, HeadingWithObservation> for OrientationWork {
+    fn work(&mut self, input: &LandmarkObservation, out: &mut HeadingWithObservation) {
+        self.on_observation_forward(input, out);
+    }
+}
+
+impl Relay<HeadingWithObservation, VelocityCommand> for ControlWork {
+    fn work(&mut self, input: &HeadingWithObservation, out: &mut VelocityCommand) {
+        self.on_estimate(&input.observation, &input.heading, out);
+    }
+}
+
+/// The relays after `control` in chains of more than 4 hops: they forward the command.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Forward;
+
+impl Relay<VelocityCommand, VelocityCommand> for Forward {
+    fn work(&mut self, input: &VelocityCommand, out: &mut VelocityCommand) {
+        *out = *input;
+    }
+}
+
+/// A relay's step on one input: the work (skipped for the stop marker, which is forwarded as
+/// is), then the output's header stamped last (so the hop includes the work). `seq` is this
+/// relay's own sequence number.
+pub fn relay<I: Payload, O: Payload, W: Relay<I, O>>(
+    work: &mut W,
+    input: &I,
+    out: &mut O,
+    seq: u64,
+    role: NodeRole,
+) {
+    let up = *input.header();
+    let stop = up.seq == STOP_SEQ;
+    if !stop {
+        work.work(input, out);
+    }
+    let seq = if stop { STOP_SEQ } else { seq };
+    *out.header_mut() = Header::derive_from(&up, seq, role, monotonic_now_ns());
+}
+
+/// A transport's consumer loops, for [`dispatch`].
+pub trait Consumers {
+    /// The transport's error.
+    type Error: From<WorkError>;
+    /// Runs a relay reading `I`, doing `work`, writing `O`.
+    fn relay<I: Payload, O: Payload, W: Relay<I, O>>(
+        self,
+        work: W,
+    ) -> Result<StageReport, Self::Error>;
+    /// Runs a sink reading `I` (it records).
+    fn sink<I: Payload>(self) -> Result<StageReport, Self::Error>;
+    /// Runs the supervisor.
+    fn supervisor(self) -> Result<StageReport, Self::Error>;
+}
+
+/// Runs consumer `spec` (not the source) with `c`: the relay work of its place, a sink, or the
+/// supervisor.
+pub fn dispatch<C: Consumers>(spec: &StageSpec, c: C) -> Result<StageReport, C::Error> {
+    if spec.is_supervisor() {
+        return c.supervisor();
+    }
+    let shape = |what: &str| WorkError {
+        service: "stage",
+        detail: format!("{}: {what}", spec.name()),
+    };
+    match (spec.input_kind(), spec.output_kind()) {
+        (Some(Kind::Scan), Some(Kind::Landmark)) => c.relay(LandmarksWork::new()?),
+        (Some(Kind::Landmark), Some(Kind::Heading)) => c.relay(OrientationWork::new()?),
+        (Some(Kind::Heading), Some(Kind::Command)) => c.relay(ControlWork::new()?),
+        (Some(Kind::Command), Some(Kind::Command)) => c.relay(Forward),
+        (Some(Kind::Scan), None) => c.sink::<Scan>(),
+        (Some(Kind::Landmark), None) => c.sink::<LandmarkObservation>(),
+        (Some(Kind::Heading), None) => c.sink::<HeadingWithObservation>(),
+        (Some(Kind::Command), None) => c.sink::<VelocityCommand>(),
+        (None, _) => Err(shape("a consumer without input").into()),
+        (Some(_), Some(_)) => Err(shape("no relay for these samples").into()),
+    }
 }
 
 /// The source's pacing: absolute deadlines `start + i / rate` (none at saturation).
@@ -384,6 +523,7 @@ mod tests {
             prefix: "x_".into(),
             dir: "/tmp".into(),
             buffer: 2,
+            with_supervisor: true,
         }
     }
 
@@ -403,6 +543,59 @@ mod tests {
         assert_eq!(spec(4, 0).input_kind(), Some(Kind::Command));
         assert_eq!(spec(1, 2).input_kind(), Some(Kind::Scan));
         assert_eq!(spec(4, 0).output_kind(), None);
+    }
+
+    #[test]
+    fn the_supervisor_reads_observations_and_commands() {
+        let sup = spec(5, 0);
+        assert!(sup.is_supervisor() && sup.is_sink() && !sup.is_recorder());
+        assert_eq!(sup.name(), "supervisor");
+        assert_eq!((sup.input_link(), sup.output_link()), (None, None));
+        assert!(spec(4, 0).is_recorder() && spec(1, 1).is_recorder());
+        assert_eq!(spec(0, 0).consumers_of(1), [(2, 0), (5, 0)]);
+        assert_eq!(spec(0, 0).consumers_of(2), [(3, 0)]);
+        assert_eq!(spec(0, 0).consumers_of(3), [(4, 0), (5, 0)]);
+        assert_ne!(sup.socket_path((5, 0), 1), sup.socket_path((5, 0), 3));
+        let plain = StageSpec {
+            with_supervisor: false,
+            ..spec(0, 0)
+        };
+        assert_eq!(plain.consumers_of(1), [(2, 0)]);
+        assert!(
+            !StageSpec {
+                with_supervisor: false,
+                ..sup
+            }
+            .is_supervisor()
+        );
+    }
+
+    #[test]
+    fn relays_do_the_work_and_forward_the_stop_marker() {
+        let mut scan = crate::work::bench_scan(1024);
+        scan.header = Header::source(3, NodeRole::Scan, 100, 110);
+        let mut work = LandmarksWork::new().unwrap();
+        let mut obs = LandmarkObservation::ZERO;
+        relay(&mut work, &*scan, &mut obs, 9, NodeRole::Landmarks);
+        assert_eq!(obs.header.seq, 9);
+        assert_eq!(obs.header.source_stamp_ns, 100);
+        assert_eq!(obs.header.hops().len(), 2);
+        assert_eq!(obs.scan_seq, 3);
+        assert_eq!(
+            obs.status,
+            u8::from(lodestar_msgs::LandmarkStatus::Detected)
+        );
+        scan.header = Header::source(STOP_SEQ, NodeRole::Scan, 200, 210);
+        let mut stop = LandmarkObservation::ZERO;
+        relay(&mut work, &*scan, &mut stop, 10, NodeRole::Landmarks);
+        assert_eq!(stop.header.seq, STOP_SEQ);
+        assert_eq!(stop.scan_seq, 0, "no work on the stop marker");
+        let mut c = VelocityCommand::ZERO;
+        c.header = obs.header;
+        c.v_m_s = 0.25;
+        let mut out = VelocityCommand::ZERO;
+        relay(&mut Forward, &c, &mut out, 1, NodeRole::Motor);
+        assert_eq!(out.v_m_s, 0.25);
     }
 
     #[test]

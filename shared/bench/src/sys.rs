@@ -1,6 +1,6 @@
 //! The few Linux calls the benchmarks need that std does not offer: CPU affinity, eventfd,
-//! futex on shared memory (memfd + mmap), absolute-deadline sleeps, `wait4` with the child's
-//! resource usage, and signals to our own children.
+//! futex on shared memory (memfd + mmap), absolute-deadline sleeps, `poll` on several sockets,
+//! `wait4` with the child's resource usage, and signals to our own children.
 //!
 //! This is the only module with `unsafe`; every block says why it is sound.
 
@@ -313,6 +313,29 @@ pub fn futex_wake(word: &AtomicU32, n: i32) -> io::Result<()> {
         Ok(())
     } else {
         Err(io::Error::last_os_error())
+    }
+}
+
+/// Blocks in `poll(2)` (no timeout) until one of `fds` can be read, has hung up or is in error;
+/// a negative fd is ignored. Returns, per fd, whether it is ready. Restarts after signals.
+#[allow(unsafe_code)]
+pub fn poll_readable<const N: usize>(fds: [RawFd; N]) -> io::Result<[bool; N]> {
+    let mut pfds = fds.map(|fd| libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    });
+    loop {
+        // SAFETY: `pfds` is a live array of `N` pollfds on this stack frame; poll writes only
+        // their `revents`.
+        let rc = unsafe { libc::poll(pfds.as_mut_ptr(), N as libc::nfds_t, -1) };
+        if rc >= 0 {
+            return Ok(pfds.map(|p| p.fd >= 0 && p.revents != 0));
+        }
+        let e = io::Error::last_os_error();
+        if e.raw_os_error() != Some(libc::EINTR) {
+            return Err(e);
+        }
     }
 }
 

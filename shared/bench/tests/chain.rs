@@ -1,6 +1,6 @@
-//! Every transport carries a short chain (fan-out included) completely and in order, with hop
-//! stamps that never go backwards, and leaves nothing behind. No timing assertions: the machine
-//! is shared and noisy.
+//! Every transport carries a short chain (fan-out and supervisor included) completely and in
+//! order, with hop stamps that never go backwards, and leaves nothing behind; the stop marker
+//! ends every process. No timing assertions: the machine is shared and noisy.
 
 use lodestar_bench::chain::{RUN_BASE, shm_leftovers};
 use lodestar_bench::{
@@ -54,7 +54,22 @@ fn check(transport: Transport) {
     );
     let fan: Vec<_> = r.fanout_ns.iter().map(|h| h.to.as_str()).collect();
     assert_eq!(fan, ["recorder", "viewer"]);
-    assert_eq!(r.cpu.len(), 4 + 1 + 2);
+    // The main chain, the extra sinks and the supervisor all ran and ended by themselves.
+    let mut names: Vec<_> = r.cpu.iter().map(|c| c.name.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(
+        names,
+        [
+            "control",
+            "landmarks",
+            "motor",
+            "orientation",
+            "recorder",
+            "scan",
+            "supervisor",
+            "viewer"
+        ]
+    );
     assert!(r.e2e_ns.p50 > 0 && r.e2e_ns.max >= r.e2e_ns.p50);
     assert!(
         shm_leftovers(&r.prefix).is_empty(),
@@ -109,6 +124,36 @@ fn iceoryx2_futex_inbox_chain_delivers_everything_in_order() {
 #[test]
 fn iceoryx2_futex_deadline_chain_delivers_everything_in_order() {
     check(Transport::IOX2_FUTEX_DEADLINE);
+}
+
+#[test]
+fn chains_without_the_supervisor_or_longer_than_the_graph_run() {
+    for transport in [Transport::UdsBincode, Transport::IOX2_FUTEX_DEADLINE] {
+        let r = run_chain(&ChainConfig {
+            supervisor: false,
+            subscribers: 1,
+            ..short(transport)
+        })
+        .unwrap_or_else(|e| panic!("{transport}: {e}"));
+        assert_eq!(
+            (r.samples, r.dropped, r.cpu.len()),
+            (30, 0, 5),
+            "{transport}"
+        );
+        // 6 hops: two command relays after control; the supervisor still reads links 1 and 3.
+        let r = run_chain(&ChainConfig {
+            hops: 6,
+            subscribers: 1,
+            ..short(transport)
+        })
+        .unwrap_or_else(|e| panic!("{transport}: {e}"));
+        assert_eq!(
+            (r.samples, r.dropped, r.cpu.len()),
+            (30, 0, 8),
+            "{transport}"
+        );
+        assert!(r.in_order && r.stamps_monotonic, "{transport}");
+    }
 }
 
 #[test]
