@@ -174,6 +174,37 @@ pub struct State {
     awaiting: Option<u64>,
 }
 
+impl State {
+    /// Starts executing `refs` (the references rebuilt from plan `plan_id`, whose first reading
+    /// is at `plan_start_ns`): what a received plan does.
+    pub fn start_plan(&mut self, refs: References, plan_id: u32, plan_start_ns: u64) {
+        self.exec = Some(ExecutorState::new(refs));
+        self.plan_id = plan_id;
+        self.plan_start_ns = plan_start_ns;
+        self.awaiting = None;
+    }
+
+    /// The mission was aborted: zero (`Aborted`) from now on.
+    pub fn abort(&mut self) {
+        self.aborted = true;
+    }
+
+    /// Whether a plan is being executed.
+    pub fn has_plan(&self) -> bool {
+        self.exec.is_some()
+    }
+
+    /// The executor of the plan, if any.
+    pub fn executor(&self) -> Option<&ExecutorState> {
+        self.exec.as_ref()
+    }
+
+    /// The plan's first reading's stamp (the mission-time origin).
+    pub fn plan_start_ns(&self) -> u64 {
+        self.plan_start_ns
+    }
+}
+
 /// The command for one (observation, estimate) pair; `None` = wait for the plan.
 pub fn step(
     state: &mut State,
@@ -315,15 +346,16 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             };
             match built {
                 Ok(refs) => {
-                    state.exec = Some(ExecutorState::new(refs));
-                    state.plan_id = p.plan_id;
-                    if corrective.is_none() {
-                        state.plan_start_ns = p.start_stamp_ns;
-                    }
-                    state.awaiting = None;
+                    let start_ns = if corrective.is_none() {
+                        p.start_stamp_ns
+                    } else {
+                        state.plan_start_ns
+                    };
+                    let primitives = refs.len();
+                    state.start_plan(refs, p.plan_id, start_ns);
                     tracing::info!(
                         plan_id = p.plan_id,
-                        primitives = refs.len(),
+                        primitives,
                         corrective = corrective.is_some(),
                         "plan received"
                     );

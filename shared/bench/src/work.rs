@@ -42,13 +42,12 @@
 //!   `update_connections` per publish are iceoryx2/graph plumbing, not the stage's work.
 
 use crate::payload::HeadingWithObservation;
-use lodestar_algo::control::{ExecutorState, Observation as ExecObservation, Status};
 use lodestar_algo::detector::tracker::Tracker;
 use lodestar_algo::geometry::Pose;
 use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_msgs::{
     CommandMode, HeadingEstimate, HeadingSource, LandmarkObservation, LandmarkStatus, MissionState,
-    MissionStatus, NO_PRIMITIVE, Sample, Scan, VelocityCommand,
+    MissionStatus, Sample, Scan, VelocityCommand,
 };
 use lodestar_node::{MissionSettings, NodeEnv, ServiceConfig};
 use serde_json::json;
@@ -201,9 +200,9 @@ pub struct ControlWork {
     env: NodeEnv,
     /// The supervisor's state machine, used once: it plans from the first detected reading.
     planner: lodestar_supervisor::State,
-    exec: Option<ExecutorState>,
-    plan_id: u32,
-    plan_start_ns: u64,
+    /// The controller's own state (plan, executor, abort).
+    state: lodestar_controller::State,
+    /// The supervisor aborted the mission (no plan will come).
     aborted: bool,
 }
 
@@ -217,16 +216,14 @@ impl ControlWork {
             cfg,
             env,
             planner: supervisor_state()?,
-            exec: None,
-            plan_id: 0,
-            plan_start_ns: 0,
+            state: lodestar_controller::State::default(),
             aborted: false,
         })
     }
 
     /// Whether the plan has been made.
     pub fn has_plan(&self) -> bool {
-        self.exec.is_some()
+        self.state.has_plan()
     }
 
     /// One estimate and its observation in, the command's payload out (the header is the
@@ -238,13 +235,17 @@ impl ControlWork {
         heading: &HeadingEstimate,
         out: &mut VelocityCommand,
     ) {
-        if self.exec.is_none() && !self.aborted && detected(obs) {
+        if !self.state.has_plan() && !self.aborted && detected(obs) {
             self.plan_from(obs);
         }
         let t = self
             .env
-            .time_s(heading.header.source_stamp_ns, self.plan_start_ns);
-        let c = self.control_step(obs, heading, t);
+            .time_s(heading.header.source_stamp_ns, self.state.plan_start_ns());
+        // The service's own step. `None` (a detected reading without a plan: only if planning
+        // failed) would hold the estimate in the service; here it is the zero `Stopped` command,
+        // so that the chain keeps one message per hop.
+        let c = lodestar_controller::step(&mut self.state, &self.cfg, obs, heading, t)
+            .unwrap_or_else(|| VelocityCommand::zero(heading.header, CommandMode::Stopped));
         let h = out.header;
         *out = c;
         out.header = h;
@@ -255,62 +256,15 @@ impl ControlWork {
         let actions = self.planner.on_observation(obs);
         if self.planner.state == MissionState::Aborted {
             // The mission status would say so: the controller commands `Aborted` from then on.
+            self.state.abort();
             self.aborted = true;
         }
         let Some(plan) = actions.plan else { return };
         // An unusable plan leaves the controller without one, as the service (which logs it).
         if let Ok(refs) = lodestar_controller::references(&plan, &self.cfg.exec) {
-            self.exec = Some(ExecutorState::new(refs));
-            self.plan_id = plan.plan_id;
-            self.plan_start_ns = plan.start_stamp_ns;
+            self.state
+                .start_plan(refs, plan.plan_id, plan.start_stamp_ns);
         }
-    }
-
-    /// `lodestar_controller::step`, line for line, for the bench graph (replanning off): the
-    /// executor's command for one (observation, estimate) pair. Without a plan (only possible
-    /// for a lost landmark here) the zero `Stopped` command, as the service.
-    fn control_step(
-        &mut self,
-        obs: &LandmarkObservation,
-        heading: &HeadingEstimate,
-        t_s: f64,
-    ) -> VelocityCommand {
-        let mut c = VelocityCommand::zero(heading.header, CommandMode::Stopped);
-        c.plan_id = self.plan_id;
-        if self.aborted {
-            c.mode = CommandMode::Aborted.into();
-            return c;
-        }
-        let Some(ex) = self.exec.as_mut() else {
-            return c;
-        };
-        let o = ExecObservation {
-            reading: obs.reduced(),
-            theta_hat_rad: heading.theta_rad(),
-            t_s,
-            valid: detected(obs),
-        };
-        let cmd = lodestar_algo::control::step(ex, &o, &self.cfg.exec);
-        c.v_m_s = cmd.v_m_s;
-        c.omega_rad_s = cmd.omega_rad_s;
-        c.v_left_m_s = cmd.wheel_left_m_s;
-        c.v_right_m_s = cmd.wheel_right_m_s;
-        c.v_sat_m_s = cmd.v_m_s;
-        c.omega_sat_rad_s = cmd.omega_rad_s;
-        c.primitive_index = u8::try_from(cmd.primitive_index).unwrap_or(NO_PRIMITIVE);
-        c.mode = match cmd.status {
-            Status::Done => CommandMode::Stopped,
-            _ => CommandMode::Tracking,
-        }
-        .into();
-        c.saturated = cmd.saturated.into();
-        c.primitive_time_s = ex.elapsed_s();
-        let e = ex.errors();
-        c.err_x_m = e.x_m;
-        c.err_y_m = e.y_m;
-        c.err_yaw_rad = e.theta_rad;
-        c.err_bearing_rad = e.phi_rad;
-        c
     }
 }
 
@@ -462,8 +416,7 @@ mod tests {
         }
     }
 
-    /// The mirrored step gives what `lodestar_controller::step` gives where both can run
-    /// (`lodestar_controller::State` cannot be given a plan from outside): no plan, landmark lost.
+    /// Without a plan (landmark lost) the stage gives what `lodestar_controller::step` gives.
     #[test]
     fn control_step_matches_the_controller_without_a_plan() {
         let env = bench_env("controller", json!({ "watchdog_periods": 3 }));
@@ -493,7 +446,8 @@ mod tests {
         assert!(plan.primitive_count >= 1);
         assert_eq!(plan.start_stamp_ns, p.obs.header.source_stamp_ns);
         let refs = lodestar_controller::references(&plan, &p.ct.cfg.exec).unwrap();
-        let fresh = ExecutorState::new(refs);
-        assert_eq!(p.ct.exec.unwrap().references(), fresh.references());
+        let fresh = lodestar_algo::control::ExecutorState::new(refs);
+        let ours = p.ct.state.executor().expect("planned");
+        assert_eq!(ours.references(), fresh.references());
     }
 }
