@@ -6,8 +6,12 @@
 //! odometry's heading (`lodestar/motor/odometry`, the newest sample at or before the
 //! observation's stamp); `source = "fused"` both (`lodestar_algo::estimator::FusedEstimator`,
 //! issue 8 §2: the geometric increments weighed against the odometry's by a small Kalman
-//! filter). A lost landmark holds the previous heading (quality `Held`). The first update of
-//! the geometric and fused sources is reported as `Initial`.
+//! filter); `source = "window"` both, the odometry's whole pose
+//! (`lodestar_algo::estimator::WindowEstimator`, issue 8 §2: the last readings and the
+//! odometry's heading and distance fitted jointly over a sliding window; on the wire it is
+//! reported as `Fused`, the message has no value of its own for it). A lost landmark holds the
+//! previous heading (quality `Held`). The first update of the geometric, fused and window
+//! sources is reported as `Initial`.
 
 use lodestar_algo::estimator::{Estimator, HeadingSource as AlgoSource, Quality};
 use lodestar_algo::geometry::{Pose, Reduced};
@@ -25,7 +29,7 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawConfig {
-    /// `geometric` (default), `odometry` or `fused` (the last two subscribe to
+    /// `geometric` (default), `odometry`, `fused` or `window` (the last three subscribe to
     /// `lodestar/motor/odometry`).
     #[serde(default)]
     pub source: AlgoSource,
@@ -73,19 +77,35 @@ impl State {
         }
     }
 
-    /// The source on the wire.
+    /// The source on the wire (`window` is a fusion of the readings and the odometry too:
+    /// `Fused`).
     pub fn wire_source(&self) -> HeadingSource {
         match self.estimator.source() {
             AlgoSource::Geometric => HeadingSource::Geometric,
             AlgoSource::Odometry => HeadingSource::Odometry,
             AlgoSource::Fused => HeadingSource::Fused,
+            AlgoSource::Window => HeadingSource::Window,
         }
     }
 }
 
 /// The pure step: one observation (`None` = landmark lost) and the odometry heading in, the
-/// estimate out.
+/// estimate out. The window source gets no odometry distance this way ([`step_pose`] gives it).
 pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) -> Estimate {
+    step_with(state, reading, |e, r| e.update(r, odom_theta_rad))
+}
+
+/// [`step`] with the odometry's whole pose (paper frame): the window source uses its distance
+/// too, the others its heading.
+pub fn step_pose(state: &mut State, reading: Option<Reduced>, odom: Pose) -> Estimate {
+    step_with(state, reading, |e, r| e.update_pose(r, odom))
+}
+
+fn step_with(
+    state: &mut State,
+    reading: Option<Reduced>,
+    update: impl FnOnce(&mut Estimator, Reduced) -> lodestar_algo::estimator::HeadingEstimate,
+) -> Estimate {
     let before = state.estimator.theta_rad();
     let Some(r) = reading else {
         return Estimate {
@@ -94,7 +114,7 @@ pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) ->
             quality: HeadingQuality::Held,
         };
     };
-    let e = state.estimator.update(r, odom_theta_rad);
+    let e = update(&mut state.estimator, r);
     state.updates += 1;
     let quality = match e.quality {
         Quality::Good if state.updates == 1 && state.estimator.source() != AlgoSource::Odometry => {
@@ -115,7 +135,9 @@ pub fn step(state: &mut State, reading: Option<Reduced>, odom_theta_rad: f64) ->
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
     let odometry: Option<Inbox<Odometry>> = match cfg.source {
-        AlgoSource::Odometry | AlgoSource::Fused => Some(ctx.subscribe(&topics::ODOMETRY)?),
+        AlgoSource::Odometry | AlgoSource::Fused | AlgoSource::Window => {
+            Some(ctx.subscribe(&topics::ODOMETRY)?)
+        }
         AlgoSource::Geometric => None,
     };
     let mut out: Outbox<HeadingEstimate> = ctx.publish(&topics::HEADING, NodeRole::Orientation)?;
@@ -126,7 +148,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     ctx.ready()?;
     let mut state = State::new(&cfg);
     let source = state.wire_source();
-    let mut odom_theta = Pose::START.theta_rad;
+    let mut odom = Pose::START;
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         if id.has_event_from(&g) {
             landmarks.drain_events()?;
@@ -136,13 +158,13 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                     o.drain_events()?;
                     while let Some(s) = o.receive()? {
                         if s.header.source_stamp_ns <= obs.header.source_stamp_ns {
-                            odom_theta = s.pose.to_paper().theta_rad;
+                            odom = s.pose.to_paper();
                         }
                     }
                 }
                 let reading =
                     (obs.status == u8::from(LandmarkStatus::Detected)).then(|| obs.reduced());
-                let e = step(&mut state, reading, odom_theta);
+                let e = step_pose(&mut state, reading, odom);
                 ctx.clock.observe(obs.header.source_stamp_ns);
                 let now = lodestar_node::Clock::now_ns(&ctx.clock);
                 let updates = state.updates;
@@ -216,5 +238,38 @@ mod tests {
         );
         env.params = serde_json::json!({"source": "kalman"});
         assert!(Config::from_env(&env).is_err());
+    }
+
+    #[test]
+    fn window_is_selectable_and_exact_with_the_odometry_pose() {
+        let mut env = NodeEnv::standalone("orientation");
+        env.params = serde_json::json!({"source": "window"});
+        let cfg = Config::from_env(&env).unwrap();
+        assert_eq!(cfg.source, AlgoSource::Window);
+        let mut s = State::new(&cfg);
+        assert_eq!(s.wire_source(), HeadingSource::Window);
+        let l = World::new(1.0, 2.0);
+        let mut q = Pose::START;
+        // The odometry in its own frame (a start elsewhere): only its motion is used.
+        let mut odom = Pose::new(3.0, -1.0, 0.4);
+        let mut last = None;
+        for i in 0..40 {
+            let reading = (i != 7).then(|| world_to_reduced(&q, l));
+            let e = step_pose(&mut s, reading, odom);
+            match i {
+                0 => assert_eq!(e.quality, HeadingQuality::Initial),
+                7 => assert_eq!(e.quality, HeadingQuality::Held),
+                _ => assert_eq!(e.quality, HeadingQuality::Good),
+            }
+            last = Some((e, q.theta_rad));
+            q = integrate(&q, 0.4, -0.2, 0.1);
+            odom = integrate(&odom, 0.4, -0.2, 0.1);
+        }
+        let (e, truth) = last.unwrap();
+        assert!(
+            (e.theta_rad - truth).abs() < 1e-9,
+            "{} vs {truth}",
+            e.theta_rad
+        );
     }
 }

@@ -1,6 +1,7 @@
 //! `estimator-noise` — heading estimation under real laser noise (issue 8 §2): the paper's
-//! geometric method (Section 6.1), the odometry and the fused estimator
-//! ([`lodestar_algo::estimator::FusedEstimator`]) side by side, on the same runs.
+//! geometric method (Section 6.1), the odometry, the fused estimator
+//! ([`lodestar_algo::estimator::FusedEstimator`]) and the sliding-window estimator
+//! ([`lodestar_algo::estimator::WindowEstimator`]) side by side, on the same runs.
 //!
 //! # Setup
 //! - Three open-loop drives from `q₀ = (0, 0, π/2)` at 10 Hz (one URG-04LX sweep per step, the
@@ -16,12 +17,17 @@
 //!   instantaneous (no motion skew), then the detector's circle-fit centre; a lost detection is
 //!   a lost reading. **gaussian** — the true reading plus independent `N(0, σ(ρ)²)` on x and y with
 //!   the URG's datasheet σ (`max(10 mm, 1 % ρ)/3`, [`NoiseModel::DATASHEET`]): the raw beam noise,
-//!   not averaged by a fit.
+//!   not averaged by a fit. **detector-skewed** — the detector on sweeps taken while moving.
+//!   **detector-other-side** — the detector with the landmark mirrored across each drive's line
+//!   ([`Scenario::landmark_other_side`]), a check on the geometry's influence.
 //! - The fused estimator runs with [`fused_config`] (reading σ from the detector's measured centre
-//!   error, odometry σ from G's disturbance at 10 Hz), the same for every column.
+//!   error, odometry σ from G's disturbance at 10 Hz), the same for every column; the window
+//!   estimator with [`window_config`] (the same σ's, the odometry's distance σ likewise from G),
+//!   fed the odometry's whole pose.
 //! - `ε_θ = θ̂ − θ` at every step; per trial its RMS over the run and its final value; the table
-//!   gives `√(mean of the trials' MSE)` and the mean `|ε_θ(end)|` over `--trials` trials. All three
-//!   estimators see the same readings and odometry in a trial.
+//!   gives `√(mean of the trials' MSE)` and the mean `|ε_θ(end)|` over `--trials` trials, then
+//!   each fusing estimator's RMS ÷ the paper's. All four estimators see the same readings and
+//!   odometry in a trial.
 
 use crate::plot::{self, LineChart, Series};
 use crate::table::{Table, fmt_num};
@@ -31,7 +37,9 @@ use crate::{
     trial_seeds,
 };
 use lodestar_algo::detector::{Detector, DetectorConfig};
-use lodestar_algo::estimator::{FusedConfig, FusedEstimator, GeometricEstimator, OdometryHeading};
+use lodestar_algo::estimator::{
+    FusedConfig, FusedEstimator, GeometricEstimator, OdometryHeading, WindowConfig, WindowEstimator,
+};
 use lodestar_algo::geometry::{Pose, Reduced, World};
 use lodestar_algo::laser::urg::Motion;
 use lodestar_algo::laser::{Cylinder, LaserRig, NoiseModel, Scan, Scene, UrgConfig};
@@ -60,7 +68,9 @@ const GAUSSIAN_STREAM: u64 = 8;
 /// every column.
 pub fn fused_config(source: ReadingSource) -> FusedConfig {
     let (reading_sigma_m, reading_sigma_rel) = match source {
-        ReadingSource::Detector | ReadingSource::DetectorSkewed => (0.002, 0.0),
+        ReadingSource::Detector
+        | ReadingSource::DetectorSkewed
+        | ReadingSource::DetectorOtherSide => (0.002, 0.0),
         ReadingSource::Gaussian => (
             NoiseModel::DATASHEET.sigma_abs_m,
             NoiseModel::DATASHEET.sigma_rel,
@@ -71,6 +81,20 @@ pub fn fused_config(source: ReadingSource) -> FusedConfig {
         reading_sigma_rel,
         odometry_sigma_rad: 0.03,
         ..FusedConfig::default()
+    }
+}
+
+/// The window estimator's configuration in this experiment for readings from `source`: the
+/// reading σ as [`fused_config`]'s, the odometry σ per step from G's disturbance at 10 Hz on ω
+/// and on v (`0.5·0.6407·0.1 ≈ 0.032` m); the rest are the defaults. The same for every column.
+pub fn window_config(source: ReadingSource) -> WindowConfig {
+    let f = fused_config(source);
+    WindowConfig {
+        reading_sigma_m: f.reading_sigma_m,
+        reading_sigma_rel: f.reading_sigma_rel,
+        odometry_sigma_rad: 0.03,
+        odometry_sigma_m: 0.03,
+        ..WindowConfig::default()
     }
 }
 
@@ -108,6 +132,16 @@ impl Scenario {
         }
     }
 
+    /// The landmark mirrored across the drive's straight line (drive-past and spin: `x → −x`;
+    /// rotate-line-rotate: `y → −y`), realistic space.
+    pub const fn landmark_other_side(self) -> World {
+        let l = self.landmark();
+        match self {
+            Self::RotateLineRotate => World::new(l.x_m, -l.y_m),
+            Self::DrivePast | Self::Spin => World::new(-l.x_m, l.y_m),
+        }
+    }
+
     /// Number of steps.
     pub const fn steps(self) -> usize {
         match self {
@@ -141,11 +175,20 @@ pub enum ReadingSource {
     /// The detector on scans taken while moving (the robot's commanded motion during each
     /// 100 ms sweep, not de-skewed): a systematic error common to every landmark-based estimator.
     DetectorSkewed,
+    /// The detector as [`Self::Detector`], with the landmark on the other side of each drive
+    /// ([`Scenario::landmark_other_side`]): a check that a result is not a property of one
+    /// geometry.
+    DetectorOtherSide,
 }
 
 impl ReadingSource {
-    /// Both, in table order.
-    pub const ALL: [ReadingSource; 3] = [Self::Detector, Self::Gaussian, Self::DetectorSkewed];
+    /// All, in table order.
+    pub const ALL: [ReadingSource; 4] = [
+        Self::Detector,
+        Self::Gaussian,
+        Self::DetectorSkewed,
+        Self::DetectorOtherSide,
+    ];
 
     /// The name in tables and JSON.
     pub const fn as_str(self) -> &'static str {
@@ -153,6 +196,7 @@ impl ReadingSource {
             Self::Detector => "detector",
             Self::Gaussian => "gaussian",
             Self::DetectorSkewed => "detector-skewed",
+            Self::DetectorOtherSide => "detector-other-side",
         }
     }
 }
@@ -171,7 +215,12 @@ pub fn column_name(d: Option<DisturbanceKind>) -> &'static str {
 }
 
 /// The estimators compared, in table order.
-pub const ESTIMATORS: [&str; 3] = ["paper (geometric)", "odometry", "fused"];
+pub const ESTIMATORS: [&str; 4] = ["paper (geometric)", "odometry", "fused", "window"];
+
+/// Index of the fused estimator in [`ESTIMATORS`].
+pub const FUSED: usize = 2;
+/// Index of the window estimator in [`ESTIMATORS`].
+pub const WINDOW: usize = 3;
 
 /// One trial.
 #[derive(Debug, Clone, PartialEq)]
@@ -179,7 +228,7 @@ pub struct Trial {
     /// Sample times, seconds.
     pub t_s: Vec<f64>,
     /// `ε_θ = θ̂ − θ` per estimator ([`ESTIMATORS`] order), radians, at every step.
-    pub eps_rad: [Vec<f64>; 3],
+    pub eps_rad: [Vec<f64>; 4],
     /// Readings lost (detector found nothing).
     pub lost: usize,
     /// Readings taken.
@@ -188,6 +237,8 @@ pub struct Trial {
     pub reading_se_m2: f64,
     /// Readings rejected by the fused estimator's gate.
     pub rejected: u64,
+    /// Readings rejected by the window estimator's gate.
+    pub window_rejected: u64,
 }
 
 /// The reading sensor of a trial.
@@ -204,8 +255,8 @@ impl Sensor {
     fn new(source: ReadingSource, landmark: World, seed: u64) -> Result<Self, ExperimentError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(match source {
-            ReadingSource::Detector | ReadingSource::DetectorSkewed => LASER_STREAM,
             ReadingSource::Gaussian => GAUSSIAN_STREAM,
+            _ => LASER_STREAM,
         });
         let profile = RobotProfile::p3dx();
         Ok(Self {
@@ -231,7 +282,9 @@ impl Sensor {
     fn read(&mut self, sim: &Simulator, motion: Motion) -> Reduced {
         let truth = sim.true_reading();
         match self.source {
-            ReadingSource::Detector | ReadingSource::DetectorSkewed => {
+            ReadingSource::Detector
+            | ReadingSource::DetectorSkewed
+            | ReadingSource::DetectorOtherSide => {
                 let motion = if self.source == ReadingSource::DetectorSkewed {
                     motion
                 } else {
@@ -266,6 +319,7 @@ pub fn run_trial(
     disturbance: Option<DisturbanceKind>,
     source: ReadingSource,
     fused: FusedConfig,
+    window: WindowConfig,
     seed: u64,
 ) -> Result<Trial, ExperimentError> {
     let cfg = SimConfig {
@@ -274,7 +328,10 @@ pub fn run_trial(
         seed,
         ..SimConfig::default()
     };
-    let landmark = scenario.landmark();
+    let landmark = match source {
+        ReadingSource::DetectorOtherSide => scenario.landmark_other_side(),
+        _ => scenario.landmark(),
+    };
     let mut sim = Simulator::new(cfg, Pose::START, landmark)?;
     let mut sensor = Sensor::new(source, landmark, seed)?;
     let mut paper = GeometricEstimator::new(FRAC_PI_2);
@@ -282,6 +339,10 @@ pub fn run_trial(
     let mut fus = FusedEstimator::with_config(FusedConfig {
         theta0_rad: FRAC_PI_2,
         ..fused
+    });
+    let mut win = WindowEstimator::with_config(WindowConfig {
+        theta0_rad: FRAC_PI_2,
+        ..window
     });
     let n = scenario.steps();
     let mut trial = Trial {
@@ -291,12 +352,14 @@ pub fn run_trial(
         readings: 0,
         reading_se_m2: 0.0,
         rejected: 0,
+        window_rejected: 0,
     };
     let mut observe = |sim: &Simulator, r: Reduced, trial: &mut Trial| {
-        let odom = sim.odometry().theta_rad;
+        let odom = sim.odometry();
         paper.update(r);
-        odo.update(odom);
-        fus.update(r, odom);
+        odo.update(odom.theta_rad);
+        fus.update(r, odom.theta_rad);
+        win.update_pose(r, odom);
         trial.readings += 1;
         if r.x_m.is_finite() {
             let t = sim.true_reading();
@@ -304,7 +367,12 @@ pub fn run_trial(
         } else {
             trial.lost += 1;
         }
-        [paper.theta_rad(), odo.theta_rad(), fus.theta_rad()]
+        [
+            paper.theta_rad(),
+            odo.theta_rad(),
+            fus.theta_rad(),
+            win.theta_rad(),
+        ]
     };
     let motion = |k: usize| {
         let (v_m_s, omega_rad_s) = scenario.command(k.min(n - 1));
@@ -324,6 +392,7 @@ pub fn run_trial(
         }
     }
     trial.rejected = fus.rejected();
+    trial.window_rejected = win.rejected();
     Ok(trial)
 }
 
@@ -331,33 +400,36 @@ pub fn run_trial(
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Summary {
     /// `√(mean over trials of MSE(ε_θ))` per estimator, radians.
-    pub rms_rad: [f64; 3],
+    pub rms_rad: [f64; 4],
     /// Mean over trials of `|ε_θ|` at the end, per estimator, radians.
-    pub final_mae_rad: [f64; 3],
+    pub final_mae_rad: [f64; 4],
     /// Largest `|ε_θ|` of any step of any trial, per estimator, radians.
-    pub max_abs_rad: [f64; 3],
+    pub max_abs_rad: [f64; 4],
     /// Fraction of readings lost.
     pub lost_fraction: f64,
     /// RMS of a reading coordinate's error (readings not lost), metres.
     pub reading_rms_m: f64,
     /// Mean number of readings the fused estimator's gate rejected per trial.
     pub rejected_per_trial: f64,
+    /// Mean number of readings the window estimator's gate rejected per trial.
+    pub window_rejected_per_trial: f64,
 }
 
 /// Summarises trials.
 pub fn summarize(trials: &[Trial]) -> Summary {
     let n = trials.len().max(1) as f64;
     let mut s = Summary {
-        rms_rad: [0.0; 3],
-        final_mae_rad: [0.0; 3],
-        max_abs_rad: [0.0; 3],
+        rms_rad: [0.0; 4],
+        final_mae_rad: [0.0; 4],
+        max_abs_rad: [0.0; 4],
         lost_fraction: 0.0,
         reading_rms_m: 0.0,
         rejected_per_trial: 0.0,
+        window_rejected_per_trial: 0.0,
     };
     let (mut readings, mut lost, mut se) = (0usize, 0usize, 0.0);
     for t in trials {
-        for i in 0..3 {
+        for i in 0..ESTIMATORS.len() {
             s.rms_rad[i] += crate::stats::mse(&t.eps_rad[i]) / n;
             s.final_mae_rad[i] += t.eps_rad[i].last().map_or(0.0, |e| e.abs()) / n;
             for e in &t.eps_rad[i] {
@@ -368,6 +440,7 @@ pub fn summarize(trials: &[Trial]) -> Summary {
         lost += t.lost;
         se += t.reading_se_m2;
         s.rejected_per_trial += t.rejected as f64 / n;
+        s.window_rejected_per_trial += t.window_rejected as f64 / n;
     }
     for r in &mut s.rms_rad {
         *r = r.sqrt();
@@ -414,19 +487,35 @@ impl Results {
             .find(|c| c.source == source && c.scenario == scenario && c.disturbance == disturbance)
     }
 
-    /// Over the cases of `source`: the mean and the largest ratio of the fused estimator's RMS
-    /// to the paper method's.
-    pub fn fused_to_paper(&self, source: ReadingSource) -> (f64, f64) {
+    /// Over the cases of `source`: the mean and the largest ratio of estimator `i`'s RMS
+    /// ([`ESTIMATORS`] order) to the paper method's.
+    pub fn ratio_to_paper(&self, source: ReadingSource, i: usize) -> (f64, f64) {
         let ratios: Vec<f64> = self
             .cases
             .iter()
             .filter(|c| c.source == source)
-            .map(|c| c.summary.rms_rad[2] / c.summary.rms_rad[0])
+            .map(|c| c.summary.rms_rad[i] / c.summary.rms_rad[0])
             .collect();
         (
             crate::stats::mean(&ratios),
             ratios.iter().copied().fold(0.0, f64::max),
         )
+    }
+
+    /// [`Self::ratio_to_paper`] of the fused estimator.
+    pub fn fused_to_paper(&self, source: ReadingSource) -> (f64, f64) {
+        self.ratio_to_paper(source, FUSED)
+    }
+
+    /// Over the cases of `source`: how many have estimator `i`'s RMS at most half the paper
+    /// method's, and how many cases there are.
+    pub fn halved(&self, source: ReadingSource, i: usize) -> (usize, usize) {
+        let of: Vec<&Case> = self.cases.iter().filter(|c| c.source == source).collect();
+        let n = of
+            .iter()
+            .filter(|c| c.summary.rms_rad[i] <= 0.5 * c.summary.rms_rad[0])
+            .count();
+        (n, of.len())
     }
 }
 
@@ -435,16 +524,27 @@ impl Results {
 pub fn compute(trials: usize, seed: u64, progress: &Progress) -> Result<Results, ExperimentError> {
     let mut cases = Vec::new();
     for source in ReadingSource::ALL {
-        cases.extend(compute_with(trials, seed, fused_config(source), &[source], progress)?.cases);
+        cases.extend(
+            compute_with(
+                trials,
+                seed,
+                fused_config(source),
+                window_config(source),
+                &[source],
+                progress,
+            )?
+            .cases,
+        );
     }
     Ok(Results { cases, trials })
 }
 
-/// [`compute`] with a given fused configuration and reading sources.
+/// [`compute`] with given fused and window configurations and reading sources.
 pub fn compute_with(
     trials: usize,
     seed: u64,
     fused: FusedConfig,
+    window: WindowConfig,
     sources: &[ReadingSource],
     progress: &Progress,
 ) -> Result<Results, ExperimentError> {
@@ -455,7 +555,7 @@ pub fn compute_with(
             for disturbance in COLUMNS {
                 let runs = seeds
                     .iter()
-                    .map(|&s| run_trial(scenario, disturbance, source, fused, s))
+                    .map(|&s| run_trial(scenario, disturbance, source, fused, window, s))
                     .collect::<Result<Vec<_>, _>>()?;
                 let summary = summarize(&runs);
                 let first = runs.into_iter().next().ok_or_else(|| {
@@ -529,11 +629,21 @@ pub fn markdown(r: &Results) -> String {
         };
         let lost = of_source(|s| s.lost_fraction);
         let rejected = of_source(|s| s.rejected_per_trial);
-        let (mean_ratio, max_ratio) = r.fused_to_paper(source);
+        let window_rejected = of_source(|s| s.window_rejected_per_trial);
+        let ratio_note = |i: usize| {
+            let (mean, worst) = r.ratio_to_paper(source, i);
+            let (halved, n) = r.halved(source, i);
+            format!(
+                "{} RMS ÷ paper RMS: mean {}, worst {}, ≤ ½ in {halved} of {n} cases",
+                ESTIMATORS[i],
+                fmt_num(mean),
+                fmt_num(worst)
+            )
+        };
         t.note(format!(
-            "Cells: √(mean MSE of ε_θ = θ̂ − θ over each run) / mean |ε_θ| at the end, degrees. Fused RMS ÷ paper RMS: mean {} over the 12 cases, worst {}.",
-            fmt_num(mean_ratio),
-            fmt_num(max_ratio)
+            "Cells: √(mean MSE of ε_θ = θ̂ − θ over each run) / mean |ε_θ| at the end, degrees. {}; {}.",
+            ratio_note(FUSED),
+            ratio_note(WINDOW)
         ));
         t.note(match source {
             ReadingSource::Detector => format!(
@@ -542,8 +652,18 @@ pub fn markdown(r: &Results) -> String {
                 fmt_num(100.0 * lost.iter().copied().fold(f64::INFINITY, f64::min)),
                 fmt_num(100.0 * lost.iter().copied().fold(0.0, f64::max))
             ),
+            ReadingSource::DetectorOtherSide => format!(
+                "Readings: as the detector table, with the landmark mirrored across each drive's straight line ({}): the same runs, the landmark on the robot's other side when abeam; reading error RMS per coordinate ≈ {} m (drive-past). The paper's equal disturbance on v and ω makes the odometry's heading and distance errors one signal: on one side of the path their effects on the abeam readings cancel, on the other they add.",
+                Scenario::ALL
+                    .map(|s| {
+                        let l = s.landmark_other_side();
+                        format!("{} ({}, {})", s.as_str(), fmt_num(l.x_m), fmt_num(l.y_m))
+                    })
+                    .join(", "),
+                fmt_num(reading)
+            ),
             ReadingSource::DetectorSkewed => format!(
-                "Readings: as the detector table, but each sweep simulated while the robot moves with the next step's commanded (v, ω) (no de-skew): the landmark is seen up to 100 ms late, a bias common to the paper's method and the fused one; reading error RMS per coordinate ≈ {} m (drive-past, against the pose at the sweep's start).",
+                "Readings: as the detector table, but each sweep simulated while the robot moves with the next step's commanded (v, ω) (no de-skew): the landmark is seen up to 100 ms late, a bias common to every landmark-based estimator; reading error RMS per coordinate ≈ {} m (drive-past, against the pose at the sweep's start).",
                 fmt_num(reading)
             ),
             ReadingSource::Gaussian => format!(
@@ -561,7 +681,45 @@ pub fn markdown(r: &Results) -> String {
             fmt_num(fused_config(source).gate_sigmas),
             fmt_num(rejected.iter().copied().fold(0.0, f64::max))
         ));
+        let w = window_config(source);
+        t.note(format!(
+            "Window: the last {} updates' poses fitted jointly (Gauss–Newton, ≤ {} iterations, the older ones marginalised) to the readings (σ as fused), one arc per step (sideways σ {} m), the odometry's heading (σ {} rad/step) and distance (σ {} m/step) with their biases (prior {} rad, {} m; walk {} rad, {} m per step), gate {}σ; gate rejections per trial ≤ {}.",
+            w.window,
+            w.iterations,
+            fmt_num(w.arc_sigma_m),
+            fmt_num(w.odometry_sigma_rad),
+            fmt_num(w.odometry_sigma_m),
+            fmt_num(w.odometry_bias_sigma_rad),
+            fmt_num(w.odometry_bias_sigma_m),
+            fmt_num(w.odometry_bias_walk_rad),
+            fmt_num(w.odometry_bias_walk_m),
+            fmt_num(w.gate_sigmas),
+            fmt_num(window_rejected.iter().copied().fold(0.0, f64::max))
+        ));
         out.push_str(&t.to_markdown());
+        out.push('\n');
+        let mut ratios = Table::new(
+            format!(
+                "estimator-noise ({} readings): heading RMS ÷ the paper method's RMS",
+                source.as_str()
+            ),
+            &header,
+        );
+        for scenario in Scenario::ALL {
+            for i in [FUSED, WINDOW] {
+                let cells = COLUMNS
+                    .iter()
+                    .map(|&d| {
+                        r.case(source, scenario, d).map_or("—".into(), |c| {
+                            fmt_num(c.summary.rms_rad[i] / c.summary.rms_rad[0])
+                        })
+                    })
+                    .collect();
+                ratios.row(format!("{}, {}", scenario.as_str(), ESTIMATORS[i]), cells);
+            }
+        }
+        ratios.note("The aim (issue 8 §2): ≤ 0.5 in every case.");
+        out.push_str(&ratios.to_markdown());
         out.push('\n');
     }
     out
@@ -573,7 +731,7 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         .cases
         .iter()
         .map(|c| {
-            let per = |xs: [f64; 3]| {
+            let per = |xs: [f64; 4]| {
                 ESTIMATORS
                     .iter()
                     .zip(xs)
@@ -590,18 +748,29 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
                 "lost_fraction": num(c.summary.lost_fraction),
                 "reading_rms_m": num(c.summary.reading_rms_m),
                 "rejected_per_trial": num(c.summary.rejected_per_trial),
+                "window_rejected_per_trial": num(c.summary.window_rejected_per_trial),
             })
         })
         .collect();
-    let ratios: serde_json::Map<String, serde_json::Value> = ReadingSource::ALL
+    let ratios = |i: usize| -> serde_json::Map<String, serde_json::Value> {
+        ReadingSource::ALL
+            .iter()
+            .filter(|s| r.cases.iter().any(|c| c.source == **s))
+            .map(|s| {
+                let (m, w) = r.ratio_to_paper(*s, i);
+                let (halved, n) = r.halved(*s, i);
+                (
+                    s.as_str().to_string(),
+                    json!({"mean": num(m), "worst": num(w), "halved": halved, "cases": n}),
+                )
+            })
+            .collect()
+    };
+    let window: serde_json::Map<String, serde_json::Value> = ReadingSource::ALL
         .iter()
-        .filter(|s| r.cases.iter().any(|c| c.source == **s))
         .map(|s| {
-            let (m, w) = r.fused_to_paper(*s);
-            (
-                s.as_str().to_string(),
-                json!({"mean": num(m), "worst": num(w)}),
-            )
+            let w = serde_json::to_value(window_config(*s)).unwrap_or(serde_json::Value::Null);
+            (s.as_str().to_string(), w)
         })
         .collect();
     let fused: serde_json::Map<String, serde_json::Value> = ReadingSource::ALL
@@ -627,17 +796,19 @@ pub fn to_json(r: &Results, seed: u64, files: &[std::path::PathBuf]) -> serde_js
         "seed": seed,
         "trials": r.trials,
         "cases": cases,
-        "fused_to_paper_rms": ratios,
+        "fused_to_paper_rms": ratios(FUSED),
+        "window_to_paper_rms": ratios(WINDOW),
         "model": {
             "dt_s": DT_S,
             "landmark_diameter_m": LANDMARK_DIAMETER_M,
             "fused": fused,
+            "window": window,
         },
         "files": files_json(files),
     })
 }
 
-/// `ε_θ(t)` of the first trial of one case, the three estimators.
+/// `ε_θ(t)` of the first trial of one case, the four estimators.
 pub fn error_chart(c: &Case) -> LineChart {
     let series = ESTIMATORS
         .iter()
@@ -693,6 +864,7 @@ mod tests {
             2,
             9,
             fused_config(ReadingSource::Gaussian),
+            window_config(ReadingSource::Gaussian),
             &[ReadingSource::Gaussian],
             &p,
         )
@@ -717,12 +889,72 @@ mod tests {
                 s.rms_rad[2],
                 s.rms_rad[0]
             );
+            assert!(
+                s.rms_rad[WINDOW] < 0.75 * s.rms_rad[0],
+                "{:?} {:?}: window {} paper {}",
+                c.scenario,
+                c.disturbance,
+                s.rms_rad[WINDOW],
+                s.rms_rad[0]
+            );
             assert!(s.rms_rad.iter().all(|x| x.is_finite()));
         }
         let md = markdown(&r);
         assert!(md.contains("gaussian readings") && md.contains("spin, fused"));
+        assert!(md.contains("spin, window") && md.contains("RMS ÷ the paper method's RMS"));
         let j = to_json(&r, 9, &[]);
         assert_eq!(j["cases"].as_array().map(Vec::len), Some(12));
+        assert!(j["window_to_paper_rms"]["gaussian"]["worst"].is_number());
+        assert_eq!(j["model"]["window"]["detector"]["window"], 12);
+    }
+
+    /// The issue's aim on fewer, different seeds than the table's: the window estimator's RMS
+    /// is at most half the paper method's in every case with the detector's readings.
+    #[test]
+    fn window_halves_the_paper_methods_rms_on_detector_readings() {
+        let source = ReadingSource::Detector;
+        let r = compute_with(
+            6,
+            2,
+            fused_config(source),
+            window_config(source),
+            &[source],
+            &Progress::hidden(),
+        )
+        .unwrap();
+        for c in &r.cases {
+            let s = &c.summary;
+            assert!(
+                s.rms_rad[WINDOW] <= 0.5 * s.rms_rad[0],
+                "{:?} {:?}: window {} paper {}",
+                c.scenario,
+                c.disturbance,
+                s.rms_rad[WINDOW],
+                s.rms_rad[0]
+            );
+        }
+        assert_eq!(r.halved(source, WINDOW), (12, 12));
+    }
+
+    #[test]
+    fn the_other_side_mirrors_the_landmark() {
+        for s in Scenario::ALL {
+            let (a, b) = (s.landmark(), s.landmark_other_side());
+            assert!(a.x_m == -b.x_m || a.y_m == -b.y_m);
+            assert_ne!(a, b);
+        }
+        let t = run_trial(
+            Scenario::Spin,
+            None,
+            ReadingSource::DetectorOtherSide,
+            fused_config(ReadingSource::DetectorOtherSide),
+            window_config(ReadingSource::DetectorOtherSide),
+            4,
+        )
+        .unwrap();
+        let s = summarize(std::slice::from_ref(&t));
+        assert!(s.reading_rms_m < 0.004 && s.lost_fraction < 0.05, "{s:?}");
+        assert!(s.rms_rad.iter().all(|x| x.is_finite()));
     }
 
     #[test]
@@ -732,6 +964,7 @@ mod tests {
             None,
             ReadingSource::Detector,
             fused_config(ReadingSource::Detector),
+            window_config(ReadingSource::Detector),
             3,
         )
         .unwrap();
@@ -768,6 +1001,7 @@ mod tests {
                             30,
                             1,
                             cfg,
+                            window_config(ReadingSource::Detector),
                             &[ReadingSource::Detector],
                             &Progress::hidden(),
                         )
@@ -785,6 +1019,67 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Sweeps the window estimator's settings (tuning aid; `--ignored --nocapture
+    /// sweep_window`): each of `N IT RS RR CORR ARC OS OM WT WM B0T B0M` may be a comma-separated
+    /// list; `SRC=other` for the landmark on the other side.
+    #[test]
+    #[ignore]
+    fn sweep_window() {
+        type Set = fn(&mut WindowConfig, f64);
+        let knobs: [(&str, Set); 12] = [
+            ("N", |c, v| c.window = v as usize),
+            ("RS", |c, v| c.reading_sigma_m = v),
+            ("RR", |c, v| c.reading_sigma_rel = v),
+            ("CORR", |c, v| c.odometry_correlation = v),
+            ("IT", |c, v| c.iterations = v as usize),
+            ("ARC", |c, v| c.arc_sigma_m = v),
+            ("OS", |c, v| c.odometry_sigma_rad = v),
+            ("OM", |c, v| c.odometry_sigma_m = v),
+            ("WT", |c, v| c.odometry_bias_walk_rad = v),
+            ("WM", |c, v| c.odometry_bias_walk_m = v),
+            ("B0T", |c, v| c.odometry_bias_sigma_rad = v),
+            ("B0M", |c, v| c.odometry_bias_sigma_m = v),
+        ];
+        let mut configs = vec![(window_config(ReadingSource::Detector), String::new())];
+        for (name, set) in knobs {
+            let Ok(list) = std::env::var(name) else {
+                continue;
+            };
+            configs = configs
+                .into_iter()
+                .flat_map(|(c, label)| {
+                    list.split(',')
+                        .map(|v| {
+                            let mut c = c;
+                            set(&mut c, v.parse().unwrap());
+                            (c, format!("{label}{name} {v} "))
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+        }
+        let source = match std::env::var("SRC").as_deref() {
+            Ok("other") => ReadingSource::DetectorOtherSide,
+            _ => ReadingSource::Detector,
+        };
+        let fused = fused_config(source);
+        let trials = std::env::var("TRIALS").map_or(30, |t| t.parse().unwrap());
+        for (cfg, label) in configs {
+            let r = compute_with(trials, 1, fused, cfg, &[source], &Progress::hidden()).unwrap();
+            let ratios: Vec<String> = r
+                .cases
+                .iter()
+                .map(|c| format!("{:.2}", c.summary.rms_rad[WINDOW] / c.summary.rms_rad[0]))
+                .collect();
+            let (m, w) = r.ratio_to_paper(source, WINDOW);
+            let (h, _) = r.halved(source, WINDOW);
+            println!(
+                "{label}: mean {m:.3} worst {w:.3} halved {h} | {}",
+                ratios.join(" ")
+            );
         }
     }
 

@@ -9,8 +9,12 @@
 //! - [`OdometryHeading`]: θ from the odometry's heading, relative to where it started.
 //! - [`FusedEstimator`]: the geometric increments fused with the odometry by a small Kalman
 //!   filter (issue 8 §2); exact on noiseless arcs, robust abeam. Not the default.
-//! - [`Estimator`]: one of the three, selected by a [`HeadingSource`] (configuration:
-//!   `geometric`, the default, `odometry` or `fused`).
+//! - [`WindowEstimator`]: a sliding window of the last readings and the odometry (heading and,
+//!   with [`Estimator::update_pose`], distance) fitted jointly by Gauss–Newton, a fixed-lag
+//!   smoother of the poses about the landmark (issue 8 §2); exact on noiseless arcs, never
+//!   0/0 abeam. Not the default.
+//! - [`Estimator`]: one of the four, selected by a [`HeadingSource`] (configuration:
+//!   `geometric`, the default, `odometry`, `fused` or `window`).
 //!
 //! Every update returns a [`HeadingEstimate`]: the heading and a [`Quality`] flag. The heading is
 //! never NaN: a step that carries no information holds the previous heading and says so.
@@ -18,12 +22,14 @@
 mod fused;
 mod geometric;
 mod odometry;
+mod window;
 
 pub use fused::{FusedConfig, FusedEstimator, InvalidFusedConfig, UNKNOWN_ODOMETRY_VAR_RAD2};
 pub use geometric::{GeometricConfig, GeometricEstimator, delta_theta};
 pub use odometry::OdometryHeading;
+pub use window::{InvalidWindowConfig, MAX_INPUT_M, MAX_WINDOW, WindowConfig, WindowEstimator};
 
-use crate::geometry::Reduced;
+use crate::geometry::{Pose, Reduced};
 use serde::{Deserialize, Serialize};
 
 /// How much an estimate can be trusted.
@@ -97,6 +103,9 @@ pub enum HeadingSource {
     /// The geometric increments fused with the odometry ([`FusedEstimator`], parameters in
     /// [`FusedConfig`]; issue 8 §2). Not the default.
     Fused,
+    /// A sliding window of readings and the odometry fitted jointly ([`WindowEstimator`],
+    /// parameters in [`WindowConfig`]; issue 8 §2). Not the default.
+    Window,
 }
 
 /// A heading estimator selected by configuration.
@@ -111,6 +120,8 @@ pub enum Estimator {
     Odometry(OdometryHeading),
     /// The fusion of both.
     Fused(FusedEstimator),
+    /// The sliding-window fit.
+    Window(WindowEstimator),
 }
 
 impl Estimator {
@@ -120,6 +131,7 @@ impl Estimator {
             HeadingSource::Geometric => Estimator::Geometric(GeometricEstimator::new(theta0_rad)),
             HeadingSource::Odometry => Estimator::Odometry(OdometryHeading::new(theta0_rad)),
             HeadingSource::Fused => Estimator::Fused(FusedEstimator::new(theta0_rad)),
+            HeadingSource::Window => Estimator::Window(WindowEstimator::new(theta0_rad)),
         }
     }
 
@@ -129,16 +141,28 @@ impl Estimator {
             Estimator::Geometric(_) => HeadingSource::Geometric,
             Estimator::Odometry(_) => HeadingSource::Odometry,
             Estimator::Fused(_) => HeadingSource::Fused,
+            Estimator::Window(_) => HeadingSource::Window,
         }
     }
 
     /// Feeds one observation: the landmark reading (used by the geometric source) and the
-    /// odometry's heading in radians (used by the odometry source); the other is ignored.
+    /// odometry's heading in radians (used by the odometry source); the other is ignored. The
+    /// fused and window sources use both.
     pub fn update(&mut self, reading: Reduced, odom_theta_rad: f64) -> HeadingEstimate {
         match self {
             Estimator::Geometric(g) => g.update(reading),
             Estimator::Odometry(o) => o.update(odom_theta_rad),
             Estimator::Fused(f) => f.update(reading, odom_theta_rad),
+            Estimator::Window(w) => w.update(reading, odom_theta_rad),
+        }
+    }
+
+    /// [`Self::update`] with the odometry's whole pose: the window source also uses its
+    /// distance ([`WindowEstimator::update_pose`]); the others only its heading.
+    pub fn update_pose(&mut self, reading: Reduced, odom: Pose) -> HeadingEstimate {
+        match self {
+            Estimator::Window(w) => w.update_pose(reading, odom),
+            other => other.update(reading, odom.theta_rad),
         }
     }
 
@@ -148,6 +172,7 @@ impl Estimator {
             Estimator::Geometric(g) => g.theta_rad(),
             Estimator::Odometry(o) => o.theta_rad(),
             Estimator::Fused(f) => f.theta_rad(),
+            Estimator::Window(w) => w.theta_rad(),
         }
     }
 }
@@ -184,6 +209,13 @@ mod tests {
         let f: HeadingSource = serde_json::from_str("\"fused\"").unwrap();
         assert_eq!(f, HeadingSource::Fused);
         assert_eq!(serde_json::to_string(&f).unwrap(), "\"fused\"");
+        let w: HeadingSource = serde_json::from_str("\"window\"").unwrap();
+        assert_eq!(w, HeadingSource::Window);
+        assert_eq!(serde_json::to_string(&w).unwrap(), "\"window\"");
+        assert_eq!(
+            Estimator::new(HeadingSource::Window, FRAC_PI_2).source(),
+            HeadingSource::Window
+        );
         assert_eq!(HeadingSource::default(), HeadingSource::Geometric);
         assert_eq!(
             Estimator::new(HeadingSource::Fused, FRAC_PI_2).source(),
@@ -209,5 +241,15 @@ mod tests {
         assert_eq!(e.quality, Quality::Good);
         assert!((e.theta_rad - (FRAC_PI_2 + 0.25)).abs() < 1e-15);
         assert_eq!(o.theta_rad(), e.theta_rad);
+        // update_pose: the odometry's heading for the others, its whole pose for the window.
+        let mut o = Estimator::new(HeadingSource::Odometry, FRAC_PI_2);
+        o.update_pose(a, Pose::new(7.0, 7.0, 1.0));
+        let e = o.update_pose(a, Pose::new(-7.0, 3.0, 1.5));
+        assert!((e.theta_rad - (FRAC_PI_2 + 0.5)).abs() < 1e-15);
+        let mut w = Estimator::new(HeadingSource::Window, FRAC_PI_2);
+        w.update_pose(a, Pose::new(0.0, 0.0, 0.0));
+        let e = w.update_pose(b, Pose::new(0.0, 0.0, 0.1));
+        assert!((e.theta_rad - (FRAC_PI_2 + 0.1)).abs() < 1e-12, "{e:?}");
+        assert_eq!(w.theta_rad(), e.theta_rad);
     }
 }
