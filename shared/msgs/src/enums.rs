@@ -149,6 +149,8 @@ wire_enum! {
         Odometry = 2,
         /// A fusion of the two (must be measured against [`Geometric`](HeadingSource::Geometric)).
         Fused = 3,
+        /// The sliding-window smoother of readings and odometry (`source = "window"`).
+        Window = 4,
     }
 }
 

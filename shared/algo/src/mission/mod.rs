@@ -607,11 +607,11 @@ impl Mission {
         // 1. The simulator publishes truth, reading, odometry.
         let truth = self.sim.pose();
         let reading = self.sim.reading();
-        let odom_theta = self.sim.odometry().theta_rad;
+        let odom = self.sim.odometry();
 
-        // 2. Estimator.
+        // 2. Estimator (the window estimator uses the odometry's whole pose, the others θ).
         if k.is_multiple_of(u64::from(self.cfg.rates.estimator_divisor)) {
-            self.theta_hat_rad = self.estimator.update(reading, odom_theta).theta_rad;
+            self.theta_hat_rad = self.estimator.update_pose(reading, odom).theta_rad;
         }
 
         // 3. Controller.
