@@ -6,11 +6,15 @@
 //!   input shape) of a cluttered random room with the landmark, detected.
 //! - `detector/detect_merged_2x682`: one merged two-URG scan (1364 beams) of the same room.
 //! - `laser/simulate_merged_2x682`: ray casting one merged two-URG sweep of that room.
+//! - `tracker/update_1024_tracked`: the landmarks process's per-scan work after the copy from
+//!   the sample: [`Tracker::update`] on the 1024-beam scan, tracking the landmark (gated).
+//! - `tracker/update_1024_lost`: the same with the track on a spot behind a box, so that every
+//!   scan is a loss (the occlusion test over all beams).
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lodestar_algo::detector::{Detector, DetectorConfig};
-use lodestar_algo::geometry::Pose;
+use lodestar_algo::detector::{Detector, DetectorConfig, LossReason, Tracker, TrackerConfig};
+use lodestar_algo::geometry::{Pose, Reduced, world_to_reduced};
 use lodestar_algo::laser::rooms::{RoomSpec, random_room};
 use lodestar_algo::laser::{LaserRig, NoiseModel, Scan, UrgConfig, urg::Motion};
 use lodestar_algo::profile::RobotProfile;
@@ -80,6 +84,43 @@ fn benches(c: &mut Criterion) {
     );
     c.bench_function("detector/detect_merged_2x682", |b| {
         b.iter(|| black_box(det.detect(black_box(&merged))))
+    });
+
+    // The tracker as the landmarks process runs it: still robot, the track on the landmark.
+    let cfg = DetectorConfig::new(0.2);
+    let truth = world_to_reduced(&room.pose, room.scene.landmark.unwrap().centre);
+    let mut tracker = Tracker::new(cfg, TrackerConfig::default()).unwrap();
+    tracker.set_prior(truth);
+    assert!(tracker.update(&uniform, 0.0, 0.0, 0.1).is_detected());
+    c.bench_function("tracker/update_1024_tracked", |b| {
+        b.iter(|| {
+            tracker.set_prior(truth);
+            black_box(tracker.update(black_box(&uniform), 0.0, 0.0, 0.1))
+        })
+    });
+    // A track behind the nearest box (as seen from the robot): occluded in every scan.
+    let hidden = room
+        .scene
+        .boxes
+        .iter()
+        .map(|bx| world_to_reduced(&room.pose, bx.centre))
+        .min_by(|a, b| a.x_m.hypot(a.y_m).total_cmp(&b.x_m.hypot(b.y_m)))
+        .map(|p| {
+            let k = 1.0 + 0.5 / p.x_m.hypot(p.y_m);
+            Reduced::new(k * p.x_m, k * p.y_m)
+        })
+        .unwrap();
+    tracker.set_prior(hidden);
+    assert_eq!(
+        tracker.update(&uniform, 0.0, 0.0, 0.1).lost,
+        Some(LossReason::Occluded),
+        "bench track must be occluded"
+    );
+    c.bench_function("tracker/update_1024_lost", |b| {
+        b.iter(|| {
+            tracker.set_prior(hidden);
+            black_box(tracker.update(black_box(&uniform), 0.0, 0.0, 0.1))
+        })
     });
 
     let mut out = Scan::new_boxed();

@@ -180,20 +180,29 @@ impl Scan {
 
     /// Overwrites `out`'s beams and sensors with this sample's, in place (`out.stamp_s` is left
     /// alone). Counts are clamped to what both sides can hold.
+    ///
+    /// Only the beams in use are written: `0..n` with this sample's, and those of `out`'s
+    /// previous count beyond `n` zeroed. The rest of `out`'s buffers is not touched, so a scan
+    /// that is only ever filled this way (or fresh from [`laser::Scan::new_boxed`]) stays zero
+    /// beyond its count.
     pub fn copy_to_algo(&self, out: &mut laser::Scan) {
-        let n = self
+        let cap = out
+            .range_m
             .len()
-            .min(out.range_m.len())
             .min(out.bearing_rad.len())
             .min(out.valid.len());
+        let n = self.len().min(cap);
+        let was = out.beam_count.min(cap);
         out.range_m[..n].copy_from_slice(&self.range_m[..n]);
-        out.range_m[n..].fill(0.0);
         out.bearing_rad[..n].copy_from_slice(&self.bearing_rad[..n]);
-        out.bearing_rad[n..].fill(0.0);
-        for (dst, &v) in out.valid.iter_mut().zip(&self.valid[..n]) {
+        for (dst, &v) in out.valid[..n].iter_mut().zip(&self.valid[..n]) {
             *dst = v != 0;
         }
-        out.valid[n..].fill(false);
+        if was > n {
+            out.range_m[n..was].fill(0.0);
+            out.bearing_rad[n..was].fill(0.0);
+            out.valid[n..was].fill(false);
+        }
         out.beam_count = n;
 
         let k = self.sensors().len().min(out.sensors.len());
@@ -560,6 +569,35 @@ mod tests {
         m.copy_to_algo(&mut back);
         assert_eq!(back.beam_count, SCAN_MAX_BEAMS);
         assert_eq!(back.sensor_count, SCAN_MAX_SENSORS);
+    }
+
+    #[test]
+    fn copy_to_algo_clears_the_beams_no_longer_in_use() {
+        // A long scan, then a shorter one into the same buffer: the result is the shorter one's
+        // copy into a fresh buffer, field for field (the stale tail is zeroed).
+        let mut long = Box::new(Scan::ZEROED);
+        for i in 0..1500 {
+            long.push_beam(1.0 + i as f32 * 1e-3, -3.0 + i as f32 * 4e-3, i % 3 != 0)
+                .unwrap();
+        }
+        let mut short = Box::new(Scan::ZEROED);
+        for i in 0..600 {
+            short
+                .push_beam(2.0 - i as f32 * 1e-3, 0.5 + i as f32 * 1e-3, i % 7 != 0)
+                .unwrap();
+        }
+        let mut reused = laser::Scan::new_boxed();
+        long.copy_to_algo(&mut reused);
+        assert_eq!(reused.beam_count, 1500);
+        short.copy_to_algo(&mut reused);
+        let mut fresh = laser::Scan::new_boxed();
+        short.copy_to_algo(&mut fresh);
+        assert!(*reused == *fresh);
+        // Growing again overwrites what is in use.
+        long.copy_to_algo(&mut reused);
+        let mut fresh = laser::Scan::new_boxed();
+        long.copy_to_algo(&mut fresh);
+        assert!(*reused == *fresh);
     }
 
     proptest! {

@@ -39,12 +39,24 @@
 //! allocate. Measured figures: `tests/detector_scenes.rs` (README table) and
 //! `benches/detector.rs`.
 //!
+//! # Cost
+//! Per scan: one branch-free pass over the beams for the seed pre-test (step 1's nearest-of-±2,
+//! vectorised), the seed and gap tests for the few beams that pass it, then the walks and fits of
+//! the few seeds left (in a 1024-beam room scan about 7 seeds, 18 walks, 15 fits of ~70
+//! Levenberg–Marquardt passes in all: most of the time). Each seed's beams are converted to its
+//! frame once and shared by its walks; a seed is dropped as soon as a rejection is certain
+//! (beyond the range, or decided by its final members before the last fit; not in diagnostic
+//! mode, which records every rejection). `reference.rs` keeps the computation as it was before
+//! these savings, and a test holds the two to the same results.
+//!
 //! # Frames
 //! Scans are REP-103 (polar about the robot's centre); the work is done there and the results are
 //! converted once per candidate with [`Reduced::from_rep103`] into the paper's reduced space.
 
 pub mod baseline;
 pub mod fit;
+#[cfg(test)]
+mod reference;
 pub mod tracker;
 
 pub use baseline::GapBaseline;
@@ -53,7 +65,7 @@ pub use tracker::{Tracker, TrackerConfig};
 use crate::geometry::Reduced;
 use crate::geometry::frames::Rep103Point;
 use crate::laser::{NoiseModel, SCAN_CAPACITY, Scan};
-use fit::{fit_free_radius, fit_known_radius, fit_known_radius_weighted};
+use fit::{fit_centre, fit_free_radius};
 use std::f64::consts::PI;
 
 /// Most candidates kept per scan.
@@ -281,20 +293,29 @@ impl Observation {
 }
 
 /// `(sin x, cos x)` by Taylor polynomials, accurate to ~1e-11 for |x| ≤ 0.8 (cheaper than libm
-/// in the walk).
+/// in the walk; the coefficients are multiplications, which pipeline, not divisions).
 #[inline]
 fn sin_cos_small(x: f64) -> (f64, f64) {
+    const S: [f64; 5] = [1.0 / 6.0, 1.0 / 20.0, 1.0 / 42.0, 1.0 / 72.0, 1.0 / 110.0];
+    const C: [f64; 6] = [
+        1.0 / 2.0,
+        1.0 / 12.0,
+        1.0 / 30.0,
+        1.0 / 56.0,
+        1.0 / 90.0,
+        1.0 / 132.0,
+    ];
     let x2 = x * x;
     let s = x
         * (1.0
-            - x2 / 6.0
-                * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (1.0 - x2 / 110.0)))));
+            - x2 * S[0]
+                * (1.0 - x2 * S[1] * (1.0 - x2 * S[2] * (1.0 - x2 * S[3] * (1.0 - x2 * S[4])))));
     let c = 1.0
-        - x2 / 2.0
+        - x2 * C[0]
             * (1.0
-                - x2 / 12.0
+                - x2 * C[1]
                     * (1.0
-                        - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))));
+                        - x2 * C[2] * (1.0 - x2 * C[3] * (1.0 - x2 * C[4] * (1.0 - x2 * C[5])))));
     (s, c)
 }
 
@@ -332,6 +353,8 @@ struct Block {
     mount_y: f64,
     /// Ranges below which the seed window exceeds ±2 beams.
     r_wide: f64,
+    /// `1/inc`.
+    inv_inc: f64,
 }
 
 impl Block {
@@ -398,6 +421,9 @@ struct Seed {
     jump: f64,
     /// Tolerance of the silhouette test, metres.
     slack: f64,
+    /// The seed's point (seed frame) and its distance from the robot's centre.
+    p0: (f64, f64),
+    r0: f64,
 }
 
 /// Outcome of one side of a walk.
@@ -424,6 +450,53 @@ pub struct Detector {
     /// Candidate buffer (capacity fixed at construction: never grows in `detect`).
     candidates: Vec<Candidate>,
     cap: usize,
+    /// The current seed's beams, walking outwards on the low (`[0]`) and high (`[1]`) bearing
+    /// side, converted to the seed's frame once and reused by all the seed's walks.
+    steps: [Vec<Step>; 2],
+    /// The valid beams among `steps`, per side: their points (seed frame) and indices.
+    side_points: [Vec<(f64, f64)>; 2],
+    side_index: [Vec<usize>; 2],
+    /// Range of the last valid beam cached on each side (the seed's before the first).
+    side_last_r: [f64; 2],
+    /// Each beam's range, NaN if invalid (this scan).
+    keyed: Vec<f32>,
+    /// Seed pre-test results of one block's interior beams.
+    flags: Vec<bool>,
+    /// The block beams that passed the pre-test, in order.
+    passed: Vec<u32>,
+    /// Per point of the last walk: distance from the final centre.
+    dists: Vec<f64>,
+    /// Per point of the last walk: projected on the final circle.
+    proj: Vec<(f64, f64)>,
+    /// The beam index of the last cached step of each side.
+    last_index: [usize; 2],
+}
+
+/// The `t`-th beam from the seed on one side of a walk, as the walks need it (cached in
+/// [`Detector`] for the seed's walks: everything that does not depend on the centre).
+#[derive(Debug, Clone, Copy)]
+enum Step {
+    /// The block ends (a field-of-view edge).
+    End,
+    /// Back at the seed (a full-circle block walked all around).
+    Seed,
+    /// An invalid beam (no range, or a range or bearing that is not finite).
+    Missing,
+    /// Too far from the seed's bearing for the small-angle polynomial.
+    Far,
+    /// A valid beam.
+    Beam {
+        /// Its place among the side's valid beams (`Detector::side_points`, `side_index`).
+        m: u32,
+        /// Its ray from the sensor (`p − origin`, seed frame) and its squared length.
+        ux: f64,
+        uy: f64,
+        ul2: f64,
+        /// Its range differs from the previous valid beam's (or the seed's) by more than the
+        /// seed's jump threshold, and is the larger.
+        jump: bool,
+        farther: bool,
+    },
 }
 
 impl Detector {
@@ -457,6 +530,25 @@ impl Detector {
             n_low: 0,
             candidates: Vec::with_capacity(if cfg.diagnostic { 4096 } else { MAX_CANDIDATES }),
             cap: if cfg.diagnostic { 4096 } else { MAX_CANDIDATES },
+            steps: [
+                Vec::with_capacity(SCAN_CAPACITY + 1),
+                Vec::with_capacity(SCAN_CAPACITY + 1),
+            ],
+            side_points: [
+                Vec::with_capacity(SCAN_CAPACITY),
+                Vec::with_capacity(SCAN_CAPACITY),
+            ],
+            side_index: [
+                Vec::with_capacity(SCAN_CAPACITY),
+                Vec::with_capacity(SCAN_CAPACITY),
+            ],
+            side_last_r: [0.0; 2],
+            keyed: Vec::with_capacity(SCAN_CAPACITY),
+            flags: Vec::with_capacity(SCAN_CAPACITY),
+            passed: Vec::with_capacity(SCAN_CAPACITY),
+            dists: Vec::with_capacity(SCAN_CAPACITY),
+            proj: Vec::with_capacity(SCAN_CAPACITY),
+            last_index: [0; 2],
         })
     }
 
@@ -492,6 +584,15 @@ impl Detector {
         if n == 0 || !scan.valid[..n].iter().any(|v| *v) {
             return Err(LossReason::BadScan);
         }
+        // Each beam's range, NaN when invalid: one comparison then tests "valid and nearer".
+        self.keyed.clear();
+        self.keyed.extend(
+            scan.range_m[..n]
+                .iter()
+                .zip(&scan.valid[..n])
+                // Branch-free: an invalid beam's bits or'ed with a quiet NaN's are a NaN.
+                .map(|(&r, &v)| f32::from_bits(r.to_bits() | (u32::from(!v) * 0x7fc0_0000))),
+        );
         for (k, s) in scan.sensors().iter().enumerate() {
             if !s.ok || s.beam_count == 0 || s.first_beam >= n {
                 continue;
@@ -511,8 +612,10 @@ impl Detector {
                 mount_x: s.mount_x_m,
                 mount_y: s.mount_y_m,
                 r_wide: 0.0,
+                inv_inc: 0.0,
             };
             let mut block = block;
+            block.inv_inc = 1.0 / block.inc;
             // w ≥ 3 ⇔ asin(R/(r+R)) ≥ 6·inc.
             let a = 6.0 * block.inc;
             block.r_wide = if a < std::f64::consts::FRAC_PI_2 {
@@ -537,79 +640,144 @@ impl Detector {
         self.cfg.noise.sigma_m(r)
     }
 
+    /// Finds the seeds of one block (in beam order) and evaluates them.
+    ///
+    /// Pre-test (most beams fail it): a valid beam in range, not farther than its first and
+    /// second neighbours (ties: the first). The block's interior beams (`2..n − 2`, no wrap) are
+    /// tested branch-free in one pass; the four end beams the general way.
     fn scan_block(&mut self, scan: &Scan, b: &Block) {
-        let rr = self.radius;
+        let n = b.len;
+        // Interior beams: `2..n − 2` (none in a block of fewer than 5 beams).
+        let (lo, hi) = if n >= 5 { (2, n - 2) } else { (n, n) };
+        for li in 0..lo {
+            self.pretest_and_evaluate(scan, b, li);
+        }
+        if lo < hi {
+            let mut flags = std::mem::take(&mut self.flags);
+            let mut passed = std::mem::take(&mut self.passed);
+            interior_pretest(
+                &self.keyed[b.first..b.first + n],
+                (b.rmin as f32, b.rmax as f32),
+                &mut flags,
+            );
+            // The passed beams' indices, without a branch per beam.
+            passed.clear();
+            passed.resize(flags.len() + 1, 0);
+            let mut count = 0usize;
+            for (k, &f) in flags.iter().enumerate() {
+                passed[count] = (lo + k) as u32;
+                count += usize::from(f);
+            }
+            for &li in &passed[..count] {
+                self.seed_and_evaluate(scan, b, li as usize);
+            }
+            self.flags = flags;
+            self.passed = passed;
+        }
+        for li in hi.max(lo)..n {
+            self.pretest_and_evaluate(scan, b, li);
+        }
+    }
+
+    /// The seed pre-test of block beam `li` (any position, wrapping), then
+    /// [`Detector::seed_and_evaluate`].
+    fn pretest_and_evaluate(&mut self, scan: &Scan, b: &Block, li: usize) {
         let (f, n) = (b.first, b.len);
         let ranges = &scan.range_m[f..f + n];
         let valid = &scan.valid[f..f + n];
         let (rmin, rmax) = (b.rmin as f32, b.rmax as f32);
-        for li in 0..n {
-            if !valid[li] {
-                continue;
-            }
-            let r32 = ranges[li];
-            if !(r32 >= rmin && r32 <= rmax) {
-                continue; // also NaN
-            }
-            // Cheap pre-test on the immediate neighbours (most beams fail here).
-            let prev = if li > 0 {
-                Some(li - 1)
+        if !valid[li] {
+            return;
+        }
+        let r32 = ranges[li];
+        if !(r32 >= rmin && r32 <= rmax) {
+            return; // also NaN
+        }
+        // The immediate neighbours.
+        let prev = if li > 0 {
+            Some(li - 1)
+        } else {
+            b.wrap.then(|| n - 1)
+        };
+        let next = if li + 1 < n {
+            Some(li + 1)
+        } else {
+            b.wrap.then_some(0)
+        };
+        if prev.is_some_and(|k| k != li && valid[k] && ranges[k] <= r32)
+            || next.is_some_and(|k| k != li && valid[k] && ranges[k] < r32)
+        {
+            return;
+        }
+        // And the second neighbours (the window is at least ±2 beams).
+        let prev2 = prev.and_then(|k| {
+            if k > 0 {
+                Some(k - 1)
             } else {
                 b.wrap.then(|| n - 1)
-            };
-            let next = if li + 1 < n {
-                Some(li + 1)
+            }
+        });
+        let next2 = next.and_then(|k| {
+            if k + 1 < n {
+                Some(k + 1)
             } else {
                 b.wrap.then_some(0)
-            };
-            if prev.is_some_and(|k| k != li && valid[k] && ranges[k] <= r32)
-                || next.is_some_and(|k| k != li && valid[k] && ranges[k] < r32)
-            {
-                continue;
             }
-            // And the second neighbours (the window is at least ±2 beams).
-            let prev2 = prev.and_then(|k| {
-                if k > 0 {
-                    Some(k - 1)
-                } else {
-                    b.wrap.then(|| n - 1)
-                }
-            });
-            let next2 = next.and_then(|k| {
-                if k + 1 < n {
-                    Some(k + 1)
-                } else {
-                    b.wrap.then_some(0)
-                }
-            });
-            if prev2.is_some_and(|k| k != li && valid[k] && ranges[k] <= r32)
-                || next2.is_some_and(|k| k != li && valid[k] && ranges[k] < r32)
-            {
-                continue;
-            }
-            let i = f + li;
-            let r = f64::from(r32);
-            if scan.bearing_rad[i].is_finite()
-                && self.is_seed(scan, b, i, r)
-                && self.gap_nearby(scan, b, i, r)
-            {
-                self.evaluate(scan, b, i, r, rr);
-            }
+        });
+        if prev2.is_some_and(|k| k != li && valid[k] && ranges[k] <= r32)
+            || next2.is_some_and(|k| k != li && valid[k] && ranges[k] < r32)
+        {
+            return;
+        }
+        self.seed_and_evaluate(scan, b, li);
+    }
+
+    /// Block beam `li` passed the pre-test: the seed and gap tests, then the fit.
+    fn seed_and_evaluate(&mut self, scan: &Scan, b: &Block, li: usize) {
+        let i = b.first + li;
+        let r = f64::from(scan.range_m[i]);
+        if !scan.bearing_rad[i].is_finite() {
+            return;
+        }
+        // The landmark's angular half-width at this range (`asin_small(R/(r + R))`, with the
+        // polynomial's division by 40 as a multiplication: the windows below are computed from it
+        // only where that cannot change them).
+        let x = (self.radius / (r + self.radius)).clamp(0.0, 1.0);
+        let half = if x > 0.5 {
+            x.asin()
+        } else {
+            let x2 = x * x;
+            x * (1.0 + x2 * (1.0 / 6.0 + x2 * (3.0 / 40.0)))
+        };
+        if self.is_seed(scan, b, i, r, half) && self.gap_nearby(scan, b, i, r, half) {
+            self.evaluate(scan, b, i, r, self.radius);
         }
     }
 
     /// Whether beam `i` (range `r`) is the strict minimum (ties: the first) over half the
     /// landmark's angular half-width on both sides (at least ±2 beams: a cylinder's nearest beam
     /// is a minimum over any window within its beams, and its neighbours beyond are farther).
-    fn is_seed(&self, scan: &Scan, b: &Block, i: usize, r: f64) -> bool {
+    /// `half`: about `asin_small(R/(r + R))` (see [`beams_within`]).
+    fn is_seed(&self, scan: &Scan, b: &Block, i: usize, r: f64, half: f64) -> bool {
         // Half the landmark's angular half-width, at least 2 beams (the caller checked those).
         let w = if r < b.r_wide {
-            ((0.5 * asin_small(self.radius / (r + self.radius)) / b.inc).min(b.len as f64) as usize)
-                .max(2)
+            beams_within(0.5, half, b, || asin_small(self.radius / (r + self.radius))).max(2)
         } else {
             2
         };
         let r = r as f32;
+        let li = i - b.first;
+        if li >= w && li + w < b.len {
+            // Inside the block: no wrap, no end. The first two beams each side passed the
+            // pre-test already; invalid beams are NaN in `keyed` (never nearer).
+            if w <= 2 {
+                return true;
+            }
+            let k = &self.keyed;
+            let nearer_after = k[i + 3..=i + w].iter().fold(false, |a, &rj| a | (rj < r));
+            let nearer_before = k[i - w..=i - 3].iter().fold(false, |a, &rj| a | (rj <= r));
+            return !(nearer_after | nearer_before);
+        }
         for forward in [false, true] {
             let mut j = i;
             for _ in 0..w {
@@ -631,11 +799,50 @@ impl Detector {
     /// The paper's test, range only and cheap: within 1.5 landmark half-widths of the seed, at
     /// least one side ends in a gap (a jump to a farther range) or a run of no returns. Walls and
     /// large objects fail it and are not fitted at all.
-    fn gap_nearby(&self, scan: &Scan, b: &Block, i: usize, r: f64) -> bool {
+    /// `half`: about `asin_small(R/(r + R))` (see [`beams_within`]).
+    fn gap_nearby(&self, scan: &Scan, b: &Block, i: usize, r: f64, half: f64) -> bool {
         let rr = self.radius;
-        let half = asin_small(rr / (r + rr));
-        let limit = ((1.5 * half / b.inc).min(b.len as f64) as usize).saturating_add(2);
+        let limit = beams_within(1.5, half, b, || asin_small(rr / (r + rr))).saturating_add(2);
         let jump = self.cfg.jump_m.max(4.0 * self.sigma(r + rr));
+        let li = i - b.first;
+        if li >= limit && li + limit < b.len {
+            // No wrap, no end within the window: straight over the slices.
+            let max_missing = self.cfg.max_missing;
+            fn side<'a>(
+                beams: impl Iterator<Item = (&'a bool, &'a f32)>,
+                r: f64,
+                jump: f64,
+                max_missing: usize,
+            ) -> bool {
+                let (mut last, mut missing) = (r, 0usize);
+                for (&v, &rj) in beams {
+                    if !v {
+                        missing += 1;
+                        if missing > max_missing {
+                            return true;
+                        }
+                        continue;
+                    }
+                    missing = 0;
+                    let rj = f64::from(rj);
+                    if rj > last + jump {
+                        return true;
+                    }
+                    if rj < last - jump {
+                        break;
+                    }
+                    last = rj;
+                }
+                false
+            }
+            let (v, rg) = (&scan.valid, &scan.range_m);
+            let below = v[i - limit..i]
+                .iter()
+                .rev()
+                .zip(rg[i - limit..i].iter().rev());
+            let above = v[i + 1..=i + limit].iter().zip(&rg[i + 1..=i + limit]);
+            return side(below, r, jump, max_missing) || side(above, r, jump, max_missing);
+        }
         for forward in [false, true] {
             let (mut j, mut last, mut missing) = (i, r, 0usize);
             for _ in 0..limit {
@@ -681,6 +888,65 @@ impl Detector {
         Some((r * c, r * s))
     }
 
+    /// The `t`-th beam (`t ≥ 1`) from the seed on side `side` (0: lower bearings), prepared once
+    /// per seed ([`Detector::evaluate`] clears the cache) and shared by all its walks (which all
+    /// go outwards from the seed one beam at a time, so that `t − 1` beams are cached).
+    #[inline]
+    fn step_at(&mut self, scan: &Scan, b: &Block, sd: &Seed, side: usize, t: usize) -> Step {
+        if let Some(&st) = self.steps[side].get(t - 1) {
+            return st;
+        }
+        debug_assert_eq!(t, self.steps[side].len() + 1);
+        // The beam before this one: the seed, or the last cached one (walks stop at an end or
+        // back at the seed, so those are never stepped past).
+        if let Some(&last @ (Step::End | Step::Seed)) = self.steps[side].last() {
+            return last;
+        }
+        let from = if t == 1 {
+            sd.index
+        } else {
+            self.last_index[side]
+        };
+        let next = match b.step(from, side == 1) {
+            None => Step::End,
+            Some(k) if k == sd.index => Step::Seed,
+            Some(j) => {
+                self.last_index[side] = j;
+                if t == 1 {
+                    self.side_last_r[side] = sd.r0;
+                }
+                if !scan.valid[j]
+                    || !scan.range_m[j].is_finite()
+                    || !scan.bearing_rad[j].is_finite()
+                {
+                    Step::Missing
+                } else {
+                    match Self::local(scan, j, sd.bearing) {
+                        None => Step::Far,
+                        Some(p) => {
+                            let rj = f64::from(scan.range_m[j]);
+                            let last_r = std::mem::replace(&mut self.side_last_r[side], rj);
+                            let (ux, uy) = (p.0 - sd.origin.0, p.1 - sd.origin.1);
+                            let m = self.side_points[side].len() as u32;
+                            self.side_points[side].push(p);
+                            self.side_index[side].push(j);
+                            Step::Beam {
+                                m,
+                                ux,
+                                uy,
+                                ul2: ux * ux + uy * uy,
+                                jump: (rj - last_r).abs() > sd.jump,
+                                farther: rj > last_r,
+                            }
+                        }
+                    }
+                }
+            }
+        };
+        self.steps[side].push(next);
+        next
+    }
+
     /// Collects the beams around `seed` that fall inside the **silhouette** of the circle centred
     /// at `c` (rays from the sensor passing closer than R to the centre) into `self.points`, with
     /// no selection by residual (unbiased for the tests). Walking outwards, a range jump ends the
@@ -689,60 +955,65 @@ impl Detector {
     fn walk(&mut self, scan: &Scan, b: &Block, sd: &Seed, c: (f64, f64)) -> (Side, Side) {
         let Seed {
             index: seed,
-            bearing: b0,
             origin,
             jump,
             slack,
+            p0,
+            ..
         } = *sd;
-        self.points.clear();
-        let p0 = Self::local(scan, seed, b0).unwrap_or((f64::from(scan.range_m[seed]), 0.0));
-        self.points.push(p0);
         let r = self.radius;
         let (ocx, ocy) = (c.0 - origin.0, c.1 - origin.1);
+        let silhouette2 = (r + slack) * (r + slack);
         let max_steps = b.len.saturating_sub(1);
         let mut sides = [Side {
             edge: Edge::Open,
             end: p0,
             end_index: seed,
         }; 2];
+        let mut members = [0usize; 2];
         let mut visited = 0usize;
         for (s, forward) in [(0usize, false), (1usize, true)] {
-            let mut j = seed;
-            let mut last_r = norm(p0.0, p0.1);
+            let mut t = 0usize;
             let mut missing = 0usize;
             let mut edge = Edge::Open;
             while visited < max_steps {
-                let Some(k) = b.step(j, forward) else {
-                    edge = Edge::Open;
-                    break;
-                };
-                if k == seed {
-                    break;
-                }
-                j = k;
-                visited += 1;
-                if !scan.valid[j]
-                    || !scan.range_m[j].is_finite()
-                    || !scan.bearing_rad[j].is_finite()
-                {
-                    missing += 1;
-                    if missing > self.cfg.max_missing {
-                        edge = Edge::NoReturn;
+                t += 1;
+                let (m, ux, uy, ul2, jumped, farther) = match self.step_at(scan, b, sd, s, t) {
+                    Step::End => {
+                        edge = Edge::Open;
                         break;
                     }
-                    continue;
-                }
-                let Some(p) = Self::local(scan, j, b0) else {
-                    edge = Edge::Open;
-                    break;
+                    Step::Seed => break,
+                    Step::Missing => {
+                        visited += 1;
+                        missing += 1;
+                        if missing > self.cfg.max_missing {
+                            edge = Edge::NoReturn;
+                            break;
+                        }
+                        continue;
+                    }
+                    Step::Far => {
+                        visited += 1;
+                        edge = Edge::Open;
+                        break;
+                    }
+                    Step::Beam {
+                        m,
+                        ux,
+                        uy,
+                        ul2,
+                        jump,
+                        farther,
+                    } => {
+                        visited += 1;
+                        (m as usize, ux, uy, ul2, jump, farther)
+                    }
                 };
-                let rj = f64::from(scan.range_m[j]);
                 // Perpendicular distance of the beam's ray from the centre: h = |cross| / |u|.
-                let (ux, uy) = (p.0 - origin.0, p.1 - origin.1);
                 let cross = ocx * uy - ocy * ux;
-                let ul2 = ux * ux + uy * uy;
                 let dot = ocx * ux + ocy * uy;
-                if (rj - last_r).abs() > jump {
+                if jumped {
                     // A jump from the previous beam ends the arc, unless the beam still lands on
                     // the circle where its ray crosses it (a steep stretch near the edge).
                     let on_circle = dot > 0.0 && cross * cross < r * r * ul2 && {
@@ -751,26 +1022,24 @@ impl Detector {
                         (ul - t_pred).abs() <= jump
                     };
                     if !on_circle {
-                        edge = if rj > last_r {
-                            Edge::Gap
-                        } else {
-                            Edge::Occluded
-                        };
+                        edge = if farther { Edge::Gap } else { Edge::Occluded };
                         break;
                     }
                 }
                 // h = |cross| / |u| ≥ r + slack, without the square root.
-                if cross * cross >= (r + slack) * (r + slack) * ul2 || dot <= 0.0 {
+                if cross * cross >= silhouette2 * ul2 || dot <= 0.0 {
                     let h = cross.abs() / ul2.sqrt().max(1e-12);
                     // Left the silhouette at about the same range: continuous, unless this beam
                     // is just past the edge (the fitted centre is a little off sideways) and the
                     // next one jumps.
                     edge = Edge::Continuous;
+                    let j = self.side_index[s][m];
                     if h < r + 3.0 * slack
                         && let Some(k2) = b.step(j, forward)
                         && k2 != seed
                         && scan.valid[k2]
                     {
+                        let rj = f64::from(scan.range_m[j]);
                         let r2 = f64::from(scan.range_m[k2]);
                         if r2 > rj + jump {
                             edge = Edge::Gap;
@@ -780,29 +1049,37 @@ impl Detector {
                     }
                     break;
                 }
-                self.points.push(p);
-                sides[s].end = p;
-                sides[s].end_index = j;
-                last_r = rj;
+                members[s] = m + 1;
                 missing = 0;
             }
             sides[s].edge = edge;
-            if s == 0 {
-                self.n_low = self.points.len() - 1;
+            if members[s] > 0 {
+                sides[s].end = self.side_points[s][members[s] - 1];
+                sides[s].end_index = self.side_index[s][members[s] - 1];
             }
         }
+        // The members: the seed, then each side outwards.
+        self.points.clear();
+        self.points.push(p0);
+        self.points
+            .extend_from_slice(&self.side_points[0][..members[0]]);
+        self.points
+            .extend_from_slice(&self.side_points[1][..members[1]]);
+        self.n_low = members[0];
         (sides[0], sides[1])
     }
 
-    /// Copies the walk's points into `self.ordered` in bearing order.
-    fn order_points(&mut self) {
+    /// Copies the walk's points (`projected`: their projections on the final circle,
+    /// `self.proj`) into `self.ordered` in bearing order.
+    fn order_points(&mut self, projected: bool) {
+        let src = if projected { &self.proj } else { &self.points };
         self.ordered.clear();
-        let nl = self.n_low.min(self.points.len().saturating_sub(1));
+        let nl = self.n_low.min(src.len().saturating_sub(1));
         for k in (1..=nl).rev() {
-            self.ordered.push(self.points[k]);
+            self.ordered.push(src[k]);
         }
-        self.ordered.extend_from_slice(&self.points[..1]);
-        self.ordered.extend_from_slice(&self.points[nl + 1..]);
+        self.ordered.extend_from_slice(&src[..1]);
+        self.ordered.extend_from_slice(&src[nl + 1..]);
     }
 
     /// Fills `self.weights` (1/variance of each point's radial residual) for the centre `c`.
@@ -816,6 +1093,11 @@ impl Detector {
     /// Evaluates the seed at beam `i` (range `r`) and records a candidate if it passes (or, in
     /// diagnostic mode, with its rejection).
     fn evaluate(&mut self, scan: &Scan, b: &Block, i: usize, r: f64, rr: f64) {
+        for side in 0..2 {
+            self.steps[side].clear();
+            self.side_points[side].clear();
+            self.side_index[side].clear();
+        }
         let b0 = f64::from(scan.bearing_rad[i]);
         let d0 = r + rr;
         let sig0 = self.sigma(d0);
@@ -847,13 +1129,21 @@ impl Detector {
         let span_min = expected - 2.5 * spacing - 2.0 * sig0;
         // Beams expected on the landmark (its angular width over the increment).
         let expected_beams = 2.0 * (rr / d0).min(1.0).asin() / b.inc;
+        if expected_beams < self.cfg.min_expected_beams && !self.cfg.diagnostic {
+            // Beyond the detector's range: rejected below whatever the walks find (`TooFewBeams`),
+            // so without diagnostics there is nothing to compute.
+            return;
+        }
         let slack = 0.5 * spacing;
+        let p0 = Self::local(scan, i, b0).unwrap_or((r, 0.0));
         let sd = Seed {
             index: i,
             bearing: b0,
             origin,
             jump,
             slack,
+            p0,
+            r0: norm(p0.0, p0.1),
         };
         let mut c = naive;
         for round in 0..self.cfg.fit_rounds {
@@ -882,22 +1172,38 @@ impl Detector {
                 return;
             }
             let f = if round == 0 {
-                fit_known_radius(&self.points, rr, c)
+                fit_centre(&self.points, None, rr, c)
             } else {
                 self.weigh(c, &noise);
-                fit_known_radius_weighted(&self.points, Some(&self.weights), rr, c)
+                fit_centre(&self.points, Some(&self.weights), rr, c)
             };
             match f {
-                Some(f) => c = (f.cx, f.cy),
+                Some(f) => c = f,
                 None => return,
             }
         }
         // The final members: the silhouette of the final centre, and a last weighted fit on them.
         let (lo, hi) = self.walk(scan, b, &sd, c);
+        let span_m = norm(lo.end.0 - hi.end.0, lo.end.1 - hi.end.1);
+        let span_max = 2.0 * rr + 4.0 * sig0 + 0.005;
+        if !self.cfg.diagnostic {
+            // What the final members alone decide (the tests below, without the fit): no
+            // gap, too few beams, the span, a one-sided arc too short for the curvature tests.
+            let n = self.points.len() as f64;
+            let (lc, hc) = (lo.edge.is_confirmed(), hi.edge.is_confirmed());
+            if !(lc || hc)
+                || n < 0.75 * expected_beams - 1.0
+                || span_m < span_min
+                || span_m > span_max
+                || (!(lc && hc) && n < self.cfg.min_beams_free_fit as f64)
+            {
+                return;
+            }
+        }
         if self.points.len() >= self.cfg.min_beams {
             self.weigh(c, &noise);
-            if let Some(f) = fit_known_radius_weighted(&self.points, Some(&self.weights), rr, c) {
-                c = (f.cx, f.cy);
+            if let Some(f) = fit_centre(&self.points, Some(&self.weights), rr, c) {
+                c = f;
             }
         }
         let n = self.points.len();
@@ -914,20 +1220,20 @@ impl Detector {
             return reject(self, cand, Rejection::TooFewBeams);
         }
         self.weigh(c, &noise);
-        let chi2: f64 = self
-            .points
-            .iter()
-            .zip(&self.weights)
-            .map(|(&(x, y), &w)| w * (norm(x - c.0, y - c.1) - rr).powi(2))
-            .sum();
+        // One pass: each point's distance from the centre (kept for the projections below), the
+        // weighted (χ²) and plain sums of the squared residuals.
+        let (mut chi2, mut se) = (0.0f64, 0.0f64);
+        self.dists.clear();
+        for (&(x, y), &w) in self.points.iter().zip(&self.weights) {
+            let dist = norm(x - c.0, y - c.1);
+            self.dists.push(dist);
+            let e2 = (dist - rr).powi(2);
+            chi2 += w * e2;
+            se += e2;
+        }
         let z_rms = (chi2 / n as f64).sqrt();
         let d = norm(c.0, c.1);
         cand.centre = to_reduced(c.0, c.1);
-        let se: f64 = self
-            .points
-            .iter()
-            .map(|&(x, y)| (norm(x - c.0, y - c.1) - rr).powi(2))
-            .sum();
         let rms_m = (se / n as f64).sqrt();
         cand.residual_rms_m = rms_m;
         // The naive estimate: the nearest fitted point pushed back by R along its bearing.
@@ -939,7 +1245,7 @@ impl Detector {
             let k = 1.0 + rr / norm(px, py).max(1e-12);
             cand.naive = to_reduced(k * px, k * py);
         }
-        cand.span_m = norm(lo.end.0 - hi.end.0, lo.end.1 - hi.end.1);
+        cand.span_m = span_m;
         if let Some(m) = scan.sensors().get(b.sensor) {
             cand.time_offset_s = 0.5 * (m.beam_time_s(lo.end_index) + m.beam_time_s(hi.end_index));
         }
@@ -961,11 +1267,13 @@ impl Detector {
         }
         // Curvature signal: how far from straight the fitted arc itself is (its points projected
         // on the circle), against the noise: `snr = √n · line_rms(projected) / σ`.
-        let proj_line = line_rms_iter(self.points.iter().map(|&(x, y)| {
+        self.proj.clear();
+        for (&(x, y), &dist) in self.points.iter().zip(&self.dists) {
             let (dx, dy) = (x - c.0, y - c.1);
-            let k = rr / norm(dx, dy).max(1e-12);
-            (c.0 + k * dx, c.1 + k * dy)
-        }));
+            let k = rr / dist.max(1e-12);
+            self.proj.push((c.0 + k * dx, c.1 + k * dy));
+        }
+        let proj_line = line_rms(&self.proj);
         let snr = (n as f64).sqrt() * proj_line / sig_r;
         cand.curvature_snr = snr;
         // Straight (a wall, a box face): a line explains the points about as well as the circle
@@ -979,19 +1287,14 @@ impl Detector {
         // well as the circle. Decided only when the arc itself is clearly not a corner (its
         // projected points' corner fit leaves χ² ≥ 9).
         if n >= 7 {
-            self.order_points();
+            self.order_points(false);
             let sse_v = corner_sse(&self.ordered);
-            for q in &mut self.ordered {
-                let (dx, dy) = (q.0 - c.0, q.1 - c.1);
-                let k = rr / norm(dx, dy).max(1e-12);
-                *q = (c.0 + k * dx, c.1 + k * dy);
-            }
+            self.order_points(true);
             let expected_v = corner_sse(&self.ordered);
             if expected_v / (sig_r * sig_r) >= 9.0 && sse_v <= se {
                 return reject(self, cand, Rejection::Corner);
             }
         }
-        let span_max = 2.0 * rr + 4.0 * sig0 + 0.005;
         if cand.span_m < span_min || cand.span_m > span_max {
             return reject(self, cand, Rejection::Span);
         }
@@ -1039,6 +1342,55 @@ impl Detector {
         if self.candidates.len() < self.cap {
             self.candidates.push(c);
         }
+    }
+}
+
+/// The seed pre-test of a block's interior beams `2..n − 2` (`keyed`: the block's `n ≥ 5`
+/// ranges, NaN where invalid), into `flags[k]` for beam `k + 2`: valid, within `[rmin, rmax]`,
+/// and no valid first or second neighbour nearer (before it: nearer or as near; NaN compares
+/// false, so invalid neighbours never count). Branch-free, so that the compiler vectorises it:
+/// the same test as [`Detector::pretest_and_evaluate`] away from the block's ends.
+// `!(a <= b)`: also true when either is NaN (an invalid neighbour is never nearer).
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn interior_pretest(keyed: &[f32], (rmin, rmax): (f32, f32), flags: &mut Vec<bool>) {
+    let m = keyed.len().saturating_sub(4);
+    flags.clear();
+    flags.resize(m, false);
+    let flags = &mut flags[..m];
+    let (r0, rm1, rp1, rm2, rp2) = (
+        &keyed[2..2 + m],
+        &keyed[1..1 + m],
+        &keyed[3..3 + m],
+        &keyed[..m],
+        &keyed[4..4 + m],
+    );
+    for k in 0..m {
+        let r = r0[k];
+        flags[k] = (r >= rmin)
+            & (r <= rmax)
+            & !(rm1[k] <= r)
+            & !(rp1[k] < r)
+            & !(rm2[k] <= r)
+            & !(rp2[k] < r);
+    }
+}
+
+/// `⌊min(k·half/inc, len)⌋` (`k, half, inc > 0`), the number of beams within `k·half` radians,
+/// computed with `inv_inc = 1/inc` instead of the division: the two differ by a few ulps, so they
+/// have the same floor unless the product lies within 1e-9 of an integer, where it is recomputed
+/// the original way. `exact` gives `half` (by the original formula) for that case.
+#[inline]
+fn beams_within(k: f64, half: f64, b: &Block, exact: impl FnOnce() -> f64) -> usize {
+    let len = b.len as f64;
+    let v = k * half * b.inv_inc;
+    // ⌊v⌋ for v ≥ 0 (a conversion, not a library call); NaN, infinities and values too large
+    // for it fail the test below.
+    let f = v as u64 as f64;
+    let margin = 1e-9 * (1.0 + v);
+    if v - f > margin && f + 1.0 - v > margin {
+        f.min(len) as usize
+    } else {
+        (k * exact() / b.inc).min(len) as usize
     }
 }
 
@@ -1240,6 +1592,177 @@ mod tests {
                 assert!(!obs.is_detected(), "diameter {dia} at {dist}: {obs:?}");
             }
         }
+    }
+
+    /// Every field of two candidates agrees: counts, edges and reasons exactly, lengths to
+    /// `tol` metres (scores and signals relative to `tol`).
+    fn assert_same_candidate(got: &Candidate, want: &Candidate, tol: f64, what: &str) {
+        let close = |a: f64, b: f64| (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()));
+        let opt = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => close(a, b),
+            (a, b) => a.is_none() && b.is_none(),
+        };
+        let ok = (
+            got.beams,
+            got.edge_low,
+            got.edge_high,
+            got.sensor,
+            got.rejected,
+        ) == (
+            want.beams,
+            want.edge_low,
+            want.edge_high,
+            want.sensor,
+            want.rejected,
+        ) && close(got.centre.x_m, want.centre.x_m)
+            && close(got.centre.y_m, want.centre.y_m)
+            && close(got.naive.x_m, want.naive.x_m)
+            && close(got.naive.y_m, want.naive.y_m)
+            && close(got.residual_rms_m, want.residual_rms_m)
+            && close(got.span_m, want.span_m)
+            && close(got.line_rms_m, want.line_rms_m)
+            && close(got.curvature_snr, want.curvature_snr)
+            && close(got.score, want.score)
+            && close(got.time_offset_s, want.time_offset_s)
+            && opt(got.free_radius_m, want.free_radius_m);
+        assert!(ok, "{what}: optimised {got:?}\nreference {want:?}");
+    }
+
+    /// The optimised detector and tracker give the same results as the straightforward
+    /// computation they replaced ([`reference`]) on a few hundred random simulated rooms: every
+    /// candidate (accepted and, in diagnostic mode, rejected, with its reason), and the tracker's
+    /// observation (centre, residual, beam count, loss reason, prediction) from no prior, the
+    /// true landmark and a random point of the room as the prior (the occluded, out-of-range and
+    /// nothing-in-gate losses).
+    #[test]
+    fn optimised_path_matches_the_reference() {
+        use crate::geometry::{Pose, World, world_to_reduced};
+        use crate::laser::rooms::{RoomSpec, random_room};
+        use crate::laser::urg::Motion;
+        use crate::laser::{LaserRig, UrgConfig};
+        use crate::profile::RobotProfile;
+        use rand::{Rng, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::{Distribution, StandardNormal};
+
+        // Lengths within 1e-9 m (the arithmetic differs in the last bits: reassociated sums,
+        // multiplications for divisions), everything discrete identical.
+        const TOL: f64 = 1e-9;
+        let profile = RobotProfile::p3dx();
+        let mut rig = LaserRig::new(&profile.lasers, UrgConfig::default()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(2027);
+        let mut scan = Scan::new_boxed();
+        let cfg = DetectorConfig::new(0.2);
+        let diag_cfg = DetectorConfig {
+            diagnostic: true,
+            ..cfg
+        };
+        let mut det = Detector::new(cfg).unwrap();
+        let mut ref_det = reference::RefDetector::new(cfg).unwrap();
+        let mut diag = Detector::new(diag_cfg).unwrap();
+        let mut ref_diag = reference::RefDetector::new(diag_cfg).unwrap();
+        let mut tracker = Tracker::new(cfg, TrackerConfig::default()).unwrap();
+        let mut ref_tracker = reference::RefTracker::new(cfg, TrackerConfig::default()).unwrap();
+        let (mut detected, mut compared, mut losses) = (0usize, 0usize, [0usize; 5]);
+        for room_no in 0..300 {
+            let spec = RoomSpec {
+                with_landmark: room_no % 5 != 4,
+                ..RoomSpec::default()
+            };
+            let room = random_room(&spec, &mut rng);
+            for kind in 0..2 {
+                let motion = Motion {
+                    v_m_s: rng.random_range(-0.5..0.5),
+                    omega_rad_s: rng.random_range(-2.8..2.8),
+                };
+                if kind == 0 {
+                    // The `lodestar detect --jsonl` shape: 1024 beams from the centre, no timing,
+                    // 1 % of the beams missing (all of them now and then: a bad scan).
+                    let n = 1024;
+                    let p_drop = if room_no % 25 == 0 { 1.0 } else { 0.01 };
+                    let da = 2.0 * PI / n as f64;
+                    let q: Pose = room.pose;
+                    let ranges: Vec<Option<f64>> = (0..n)
+                        .map(|i| {
+                            let b = -PI + i as f64 * da;
+                            let e: f64 = StandardNormal.sample(&mut rng);
+                            let drop = rng.random_bool(p_drop);
+                            room.scene
+                                .cast(q.position(), q.theta_rad + b)
+                                .filter(|_| !drop)
+                                .map(|h| {
+                                    h.distance_m + e * NoiseModel::DATASHEET.sigma_m(h.distance_m)
+                                })
+                        })
+                        .collect();
+                    scan.fill_uniform(-PI, da, 0.02, 5.6, ranges.into_iter())
+                        .unwrap();
+                } else {
+                    // The two-URG rig, turning and driving during the sweep (beam timing).
+                    rig.simulate(&room.scene, &room.pose, motion, &mut rng, 0.0, &mut scan);
+                }
+                let what = format!("room {room_no}, scan kind {kind}");
+                for (d, r) in [(&mut det, &mut ref_det), (&mut diag, &mut ref_diag)] {
+                    let got = d.find_candidates(&scan).map(|c| c.len());
+                    let want = r.find_candidates(&scan).map(|c| c.len());
+                    assert_eq!(got, want, "{what}");
+                    assert_eq!(d.candidates().len(), r.candidates().len(), "{what}");
+                    for (g, w) in d.candidates().iter().zip(r.candidates()) {
+                        assert_same_candidate(g, w, TOL, &what);
+                        compared += 1;
+                    }
+                }
+                let truth = room
+                    .scene
+                    .landmark
+                    .map(|l| world_to_reduced(&room.pose, l.centre));
+                let random_point = world_to_reduced(
+                    &room.pose,
+                    World::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0)),
+                );
+                let a = rng.random_range(-PI..PI);
+                let far_point = Reduced::new(7.0 * a.cos(), 7.0 * a.sin());
+                let dt = 0.1;
+                for prior in [None, truth, Some(random_point), Some(far_point)] {
+                    match prior {
+                        // The prior is where the landmark is expected at this scan: set it as
+                        // the previous track, moved back by the commanded motion.
+                        Some(p) => {
+                            let back = tracker::propagate(p, motion.v_m_s, motion.omega_rad_s, -dt);
+                            tracker.set_prior(back);
+                            ref_tracker.set_prior(back);
+                        }
+                        None => {
+                            tracker.reset();
+                            ref_tracker.reset();
+                        }
+                    }
+                    let got = tracker.update(&scan, motion.v_m_s, motion.omega_rad_s, dt);
+                    let want = ref_tracker.update(&scan, motion.v_m_s, motion.omega_rad_s, dt);
+                    let what = format!("{what}, prior {prior:?}");
+                    let near = |a: Option<Reduced>, b: Option<Reduced>| match (a, b) {
+                        (Some(a), Some(b)) => (a.x_m - b.x_m).hypot(a.y_m - b.y_m) <= TOL,
+                        (a, b) => a.is_none() && b.is_none(),
+                    };
+                    assert_eq!(got.lost, want.lost, "{what}");
+                    assert!(near(got.predicted, want.predicted), "{what}");
+                    assert_same_candidate(&got.candidate, &want.candidate, TOL, &what);
+                    assert!(near(tracker.track(), ref_tracker.track()), "{what}");
+                    match got.lost {
+                        None => detected += 1,
+                        Some(LossReason::NoCandidate) => losses[0] += 1,
+                        Some(LossReason::Occluded) => losses[1] += 1,
+                        Some(LossReason::OutOfRange) => losses[2] += 1,
+                        Some(LossReason::NothingInGate) => losses[3] += 1,
+                        Some(LossReason::BadScan) => losses[4] += 1,
+                    }
+                }
+            }
+        }
+        // The scenes exercise every outcome.
+        eprintln!("{detected} detected, {compared} candidates compared, losses {losses:?}");
+        assert!(detected > 500 && compared > 3000, "{detected} {compared}");
+        assert!(losses.iter().all(|&k| k >= 10), "{losses:?}");
     }
 
     #[test]

@@ -202,6 +202,8 @@ impl Tracker {
     }
 
     /// Out of range, occluded, or simply not there.
+    // `!(|d| > half)`: a NaN bearing counts (as the `continue` it replaced did).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn why_not_seen(&self, scan: &Scan, p: Reduced, rr: f64, any: bool) -> LossReason {
         let rho = p.x_m.hypot(p.y_m);
         let sensors = scan.sensors();
@@ -226,14 +228,31 @@ impl Tracker {
         let jump = self.det.config().jump_m;
         let (mut total, mut front) = (0usize, 0usize);
         let n = scan.beam_count.min(crate::laser::SCAN_CAPACITY);
-        for i in 0..n {
-            let d = crate::geometry::wrap_angle(f64::from(scan.bearing_rad[i]) - bearing);
-            if d.abs() > half {
-                continue;
+        let limit = rho - rr - jump;
+        // Branch-free over the beams (no per-beam decision to mispredict): a beam counts when
+        // its bearing is within `half` of the landmark's (a NaN bearing counts, as it is not
+        // farther), and is in front when also valid and nearer than `limit`.
+        let beams = || {
+            scan.bearing_rad[..n]
+                .iter()
+                .zip(&scan.range_m[..n])
+                .zip(&scan.valid[..n])
+        };
+        let near = |b: f32| (f64::from(b) - bearing).abs() < 2.0 * std::f64::consts::PI;
+        if scan.bearing_rad[..n].iter().all(|&b| near(b)) {
+            // Every difference within ±2π (bearings in (−π, π]): the wrap without its branch.
+            for ((&b, &r), &v) in beams() {
+                let d = wrap_within_2pi(f64::from(b) - bearing);
+                let towards = !(d.abs() > half);
+                total += usize::from(towards);
+                front += usize::from(towards & v & (f64::from(r) < limit));
             }
-            total += 1;
-            if scan.valid[i] && f64::from(scan.range_m[i]) < rho - rr - jump {
-                front += 1;
+        } else {
+            for ((&b, &r), &v) in beams() {
+                let d = crate::geometry::wrap_angle(f64::from(b) - bearing);
+                let towards = !(d.abs() > half);
+                total += usize::from(towards);
+                front += usize::from(towards & v & (f64::from(r) < limit));
             }
         }
         if total > 0 && 4 * front >= total {
@@ -246,9 +265,44 @@ impl Tracker {
     }
 }
 
+/// [`crate::geometry::wrap_angle`] of `a` with `|a| < 2π`, where `a % 2π = a` exactly, so that
+/// its `rem_euclid` (a library call) is `a` or `a + 2π`: the same result, without a call.
+#[inline]
+fn wrap_within_2pi(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let r = if a < 0.0 { a + 2.0 * PI } else { a };
+    if r > PI { r - 2.0 * PI } else { r }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_near_wrap_is_wrap_angle() {
+        use crate::geometry::wrap_angle;
+        use std::f64::consts::PI;
+        let mut a = -6.2;
+        while a < 6.2 {
+            assert_eq!(wrap_within_2pi(a).to_bits(), wrap_angle(a).to_bits(), "{a}");
+            a += 0.001;
+        }
+        let below_2pi = f64::from_bits((2.0 * PI).to_bits() - 1);
+        for a in [
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            below_2pi,
+            -below_2pi,
+            f64::from_bits(PI.to_bits() + 1),
+            -f64::from_bits(PI.to_bits() + 1),
+            f64::from_bits(PI.to_bits() - 1),
+            -f64::from_bits(PI.to_bits() - 1),
+        ] {
+            assert_eq!(wrap_within_2pi(a).to_bits(), wrap_angle(a).to_bits(), "{a}");
+        }
+    }
 
     #[test]
     fn propagation_is_exact_rigid_motion() {
