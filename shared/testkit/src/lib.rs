@@ -90,7 +90,8 @@ mod tests {
             allocations(|| std::hint::black_box(1 + 1).to_string().clear()),
             1
         );
-        let _outside = vec![0u8; 16];
+        let outside = Box::new(0u64);
+        std::hint::black_box(&outside);
         assert_eq!(allocations(|| {}), 0);
     }
 }
