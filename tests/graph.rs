@@ -669,6 +669,26 @@ fn issue_8_lockstep_reproduces_the_runner_with_the_fused_source() {
     );
 }
 
+/// Issue 8 §2: `source = "window"` in a graph reproduces the in-process runner on
+/// `HeadingSource::Window` (the service and the runner both feed it the odometry's whole pose)
+/// and reaches the goal.
+#[test]
+fn issue_8_lockstep_reproduces_the_runner_with_the_window_source() {
+    let report = lockstep_equals_runner(
+        "tests/graphs/lockstep-window.toml",
+        &[],
+        lodestar_algo::mission::MissionConfig {
+            heading_source: lodestar_algo::estimator::HeadingSource::Window,
+            ..runner_config([1.2, -0.6, -45.0], [1.5, 0.8], 7, 0.05)
+        },
+    );
+    assert!(
+        report.position_error_m < 0.05,
+        "{}",
+        report.position_error_m
+    );
+}
+
 /// Issue 7 §4: the device options set the robot graph's ports (`--check` validates the result
 /// with the services' own checks), and `--lockstep` is refused up front on the device graphs.
 #[test]
