@@ -270,10 +270,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let g_h = ws
         .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
         .map_err(attach_err)?;
-    let _g_p = ws
+    let g_p = ws
         .attach_notification(plans.listener())
         .map_err(attach_err)?;
-    let _g_s = ws
+    let g_s = ws
         .attach_notification(status.listener())
         .map_err(attach_err)?;
     ctx.ready()?;
@@ -290,9 +290,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let watchdog_ns = (cfg.watchdog_s * 1e9) as u64;
 
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
-        // Every wake-up drains every input: status and plan first, then observations, then the
-        // estimates that trigger commands.
-        status.drain_events()?;
+        // Every wake-up takes every input's samples: status and plan first, then observations,
+        // then the estimates that trigger commands. Each input's events are drained only on its
+        // own wake-up (no `recvfrom` for the rare plan and status events in the control cycle).
+        if id.has_event_from(&g_s) {
+            status.drain_events()?;
+        }
         while let Some(s) = status.receive()? {
             if s.state() == Ok(MissionState::Aborted) && !state.aborted {
                 tracing::warn!("mission aborted: zero velocity from now on");
@@ -305,7 +308,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 }
             }
         }
-        plans.drain_events()?;
+        if id.has_event_from(&g_p) {
+            plans.drain_events()?;
+        }
         while let Some(p) = plans.receive()? {
             if p.plan_id == state.plan_id {
                 continue;
