@@ -114,9 +114,10 @@ pub const COMMAND: Topic<VelocityCommand> =
     Topic::new("lodestar/control/wheel_cmd", Qos::stream(8));
 /// Odometry of the base ([`Odometry`]): 10 Hz (P3-DX SIP) or per simulation step.
 pub const ODOMETRY: Topic<Odometry> = Topic::new("lodestar/motor/odometry", Qos::stream(8));
-/// Simulator ground truth ([`GroundTruth`]): per simulation step, buffered for recorders.
+/// Simulator ground truth ([`GroundTruth`]): per simulation step, buffered for recorders (64
+/// samples: a recorder that is not part of the lockstep barrier may fall behind under load).
 pub const GROUND_TRUTH: Topic<GroundTruth> =
-    Topic::new("lodestar/sim/ground_truth", Qos::stream(16));
+    Topic::new("lodestar/sim/ground_truth", Qos::stream(64));
 /// Mission status ([`MissionStatus`]): on change and 1 Hz, kept for late subscribers.
 pub const MISSION_STATUS: Topic<MissionStatus> =
     Topic::new("lodestar/mission/status", Qos::state(4));
