@@ -37,9 +37,7 @@ impl<T: Sample> Outbox<T> {
         topic: &Topic<T>,
         role: NodeRole,
     ) -> Result<Self, NodeError> {
-        let channel = topic
-            .open(node)
-            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let channel = open_channel(node, topic)?;
         let port = channel
             .publisher()
             .map_err(|e| NodeError::setup("publisher", e.to_string()))?;
@@ -103,9 +101,7 @@ pub struct Inbox<T: Sample> {
 impl<T: Sample> Inbox<T> {
     /// Opens `topic` for receiving.
     pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
-        let channel = topic
-            .open(node)
-            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let channel = open_channel(node, topic)?;
         let port = channel
             .subscriber()
             .map_err(|e| NodeError::setup("subscriber", e.to_string()))?;
@@ -172,9 +168,7 @@ pub struct Reader<T: Sample> {
 impl<T: Sample> Reader<T> {
     /// Opens `topic` for reading without a listener.
     pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
-        let channel = topic
-            .open(node)
-            .map_err(|e| NodeError::setup("topic", e.to_string()))?;
+        let channel = open_channel(node, topic)?;
         let port = channel
             .pubsub
             .subscriber_builder()
@@ -196,6 +190,16 @@ impl<T: Sample> Reader<T> {
     pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
         self.port.receive().map_err(|_| NodeError::Receive)
     }
+}
+
+/// Opens (or creates) `topic`'s services on `node`.
+fn open_channel<T: Sample>(
+    node: &Node<ipc::Service>,
+    topic: &Topic<T>,
+) -> Result<Channel<ipc::Service, T>, NodeError> {
+    topic
+        .open(node)
+        .map_err(|e| NodeError::setup("topic", e.to_string()))
 }
 
 fn service_name(name: &str) -> Result<ServiceName, NodeError> {
