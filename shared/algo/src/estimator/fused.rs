@@ -494,25 +494,13 @@ impl FusedEstimator {
 mod tests {
     use super::*;
     use crate::estimator::GeometricEstimator;
+    use crate::estimator::test_support::random_arc;
     use crate::geometry::{Pose, World, integrate, world_to_reduced};
     use proptest::prelude::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
     use rand_distr::StandardNormal;
     use std::f64::consts::PI;
-
-    fn random_arc(rng: &mut ChaCha8Rng) -> (f64, f64) {
-        let v = rng.random_range(-1.0..1.0);
-        let w = match rng.random_range(0..5) {
-            0 => 0.0,
-            _ => rng.random_range(-3.0..3.0),
-        };
-        match rng.random_range(0..10) {
-            0 => (0.0, w),
-            1 => (0.0, 0.0),
-            _ => (v, w),
-        }
-    }
 
     /// Theorem 2's setting: 100 random arcs, one noiseless reading per arc. With the true
     /// odometry and the default (noisy) configuration, and with a biased odometry and a

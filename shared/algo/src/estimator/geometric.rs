@@ -155,6 +155,7 @@ impl GeometricEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimator::test_support::random_arc;
     use crate::geometry::{Pose, World, integrate, reduced_to_world, world_to_reduced, wrap_angle};
     use proptest::prelude::*;
     use rand::{Rng, SeedableRng};
@@ -211,19 +212,6 @@ mod tests {
             }
         }
         best.1
-    }
-
-    fn random_arc(rng: &mut ChaCha8Rng) -> (f64, f64) {
-        let v = rng.random_range(-1.0..1.0);
-        let w = match rng.random_range(0..5) {
-            0 => 0.0, // straight line
-            _ => rng.random_range(-3.0..3.0),
-        };
-        match rng.random_range(0..10) {
-            0 => (0.0, w),   // rotation in place
-            1 => (0.0, 0.0), // stop
-            _ => (v, w),
-        }
     }
 
     #[test]

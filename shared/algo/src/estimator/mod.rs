@@ -24,6 +24,28 @@ mod geometric;
 mod odometry;
 mod window;
 
+/// Test support shared by the estimators' tests.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use rand::Rng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A random arc `(v, ω)` of the kind Theorem 2 covers: mostly general arcs, 1 in 5 straight,
+    /// 1 in 10 a rotation in place, 1 in 10 a stop.
+    pub(crate) fn random_arc(rng: &mut ChaCha8Rng) -> (f64, f64) {
+        let v = rng.random_range(-1.0..1.0);
+        let w = match rng.random_range(0..5) {
+            0 => 0.0, // straight line
+            _ => rng.random_range(-3.0..3.0),
+        };
+        match rng.random_range(0..10) {
+            0 => (0.0, w),   // rotation in place
+            1 => (0.0, 0.0), // stop
+            _ => (v, w),
+        }
+    }
+}
+
 pub use fused::{FusedConfig, FusedEstimator, InvalidFusedConfig, UNKNOWN_ODOMETRY_VAR_RAD2};
 pub use geometric::{GeometricConfig, GeometricEstimator, delta_theta};
 pub use odometry::OdometryHeading;

@@ -976,6 +976,7 @@ fn position(r: Reduced, theta: f64) -> (f64, f64) {
 mod tests {
     use super::*;
     use crate::estimator::GeometricEstimator;
+    use crate::estimator::test_support::random_arc;
     use crate::geometry::{World, integrate, world_to_reduced};
     use crate::sim::{SimConfig, Simulator};
     use proptest::prelude::*;
@@ -983,19 +984,6 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::StandardNormal;
     use std::f64::consts::PI;
-
-    fn random_arc(rng: &mut ChaCha8Rng) -> (f64, f64) {
-        let v = rng.random_range(-1.0..1.0);
-        let w = match rng.random_range(0..5) {
-            0 => 0.0,
-            _ => rng.random_range(-3.0..3.0),
-        };
-        match rng.random_range(0..10) {
-            0 => (0.0, w),
-            1 => (0.0, 0.0),
-            _ => (v, w),
-        }
-    }
 
     /// How the odometry reaches the estimator in a test.
     #[derive(Debug, Clone, Copy, PartialEq)]
