@@ -256,6 +256,31 @@ pub fn step(
     Some(c)
 }
 
+/// The last 8 landmark observations, by sequence number (no allocation): the estimates are
+/// matched to the observation they derive from by source stamp.
+#[derive(Default)]
+struct Recent([Option<LandmarkObservation>; 8]);
+
+impl Recent {
+    /// Stores every observation received since the last call.
+    fn take(&mut self, from: &Reader<LandmarkObservation>) -> Result<(), NodeError> {
+        while let Some(o) = from.receive()? {
+            let slot = (o.header.seq % self.0.len() as u64) as usize;
+            self.0[slot] = Some(*o);
+        }
+        Ok(())
+    }
+
+    /// The observation with this source stamp, if still held.
+    fn find(&self, stamp_ns: u64) -> Option<LandmarkObservation> {
+        self.0
+            .iter()
+            .flatten()
+            .find(|o| o.header.source_stamp_ns == stamp_ns)
+            .copied()
+    }
+}
+
 /// Runs the controller until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     // The observations are read when the estimate derived from each one wakes this process
@@ -280,7 +305,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let env = &ctx.env;
     let clock = &ctx.clock;
     let mut state = State::default();
-    let mut recent: [Option<LandmarkObservation>; 8] = [None; 8];
+    let mut recent = Recent::default();
     let mut pending: Option<HeadingEstimate> = None;
     let mut stale_reported = false;
     // Wall-clock time of the last estimate received (the WaitSet deadline is wall-clock too). A
@@ -318,11 +343,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             // A corrective plan starts at the held estimate (replanning).
             let corrective = match (state.exec.is_some(), &pending) {
                 (true, Some(h)) if state.awaiting == Some(p.start_stamp_ns) => {
-                    let reading = recent
-                        .iter()
-                        .flatten()
-                        .find(|o| o.header.source_stamp_ns == p.start_stamp_ns)
-                        .map(|o| o.reduced());
+                    let reading = recent.find(p.start_stamp_ns).map(|o| o.reduced());
                     match reading {
                         Some(r) => Some((r, h.theta_rad())),
                         None => {
@@ -368,10 +389,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 Err(e) => tracing::error!("unusable plan: {e}"),
             }
         }
-        while let Some(o) = landmarks.receive()? {
-            let slot = (o.header.seq % recent.len() as u64) as usize;
-            recent[slot] = Some(*o);
-        }
+        recent.take(&landmarks)?;
         // The estimate waiting for the plan first, then the new ones (no allocation). While a
         // verdict is awaited (replanning) every estimate waits.
         // Drain the estimates' events only on their own wake-up: that is what resets the
@@ -397,22 +415,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 },
             };
             let stamp = h.header.source_stamp_ns;
-            let find = |recent: &[Option<LandmarkObservation>; 8]| {
-                recent
-                    .iter()
-                    .flatten()
-                    .find(|o| o.header.source_stamp_ns == stamp)
-                    .copied()
-            };
-            let mut obs = find(&recent);
+            let mut obs = recent.find(stamp);
             if obs.is_none() {
                 // The observation may have arrived after the drain above (it always reaches
                 // this process before the estimate derived from it is published): drain again.
-                while let Some(o) = landmarks.receive()? {
-                    let slot = (o.header.seq % recent.len() as u64) as usize;
-                    recent[slot] = Some(*o);
-                }
-                obs = find(&recent);
+                recent.take(&landmarks)?;
+                obs = recent.find(stamp);
             }
             let Some(obs) = obs else {
                 tracing::warn!(stamp, "estimate without its observation: zero");
@@ -471,6 +479,19 @@ mod tests {
     use super::*;
     use lodestar_msgs::Sample;
 
+    /// Plan 1: one straight line of `distance_m`, landmark at (2, 1).
+    fn translate_plan(distance_m: f64) -> Plan {
+        let mut plan = Plan::ZEROED;
+        plan.plan_id = 1;
+        plan.landmark_x_m = 2.0;
+        plan.landmark_y_m = 1.0;
+        let mut p = lodestar_msgs::PrimitiveRef::ZEROED;
+        p.kind = PrimitiveKind::Translate.into();
+        p.distance_m = distance_m;
+        plan.push_primitive(p).unwrap();
+        plan
+    }
+
     #[test]
     fn waits_for_the_plan_then_tracks() {
         let env = NodeEnv::standalone("controller");
@@ -486,16 +507,8 @@ mod tests {
             step(&mut s, &cfg, &obs, &h, 0.0).is_none(),
             "waits for the plan"
         );
-        let mut plan = Plan::ZEROED;
-        plan.plan_id = 1;
-        plan.landmark_x_m = 2.0;
-        plan.landmark_y_m = 1.0;
-        let mut p = lodestar_msgs::PrimitiveRef::ZEROED;
-        p.kind = PrimitiveKind::Translate.into();
-        p.distance_m = 1.0;
-        plan.push_primitive(p).unwrap();
-        s.exec = Some(ExecutorState::new(references(&plan, &cfg.exec).unwrap()));
-        s.plan_id = 1;
+        let plan = translate_plan(1.0);
+        s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
         let c = step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
         assert_eq!(c.mode, u8::from(CommandMode::Tracking));
         assert_eq!(c.primitive_index, 0);
@@ -522,16 +535,8 @@ mod tests {
         let mut h = HeadingEstimate::ZEROED;
         h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
         h.header.source_stamp_ns = 42;
-        let mut plan = Plan::ZEROED;
-        plan.plan_id = 1;
-        plan.landmark_x_m = 2.0;
-        plan.landmark_y_m = 1.0;
-        let mut p = lodestar_msgs::PrimitiveRef::ZEROED;
-        p.kind = PrimitiveKind::Translate.into();
-        p.distance_m = 0.001;
-        plan.push_primitive(p).unwrap();
-        s.exec = Some(ExecutorState::new(references(&plan, &cfg.exec).unwrap()));
-        s.plan_id = 1;
+        let plan = translate_plan(0.001);
+        s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
         // Far past τ and the settle time: the executor is done.
         step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
         let c = step(&mut s, &cfg, &obs, &h, 100.0).unwrap();
