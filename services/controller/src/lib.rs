@@ -189,6 +189,11 @@ impl State {
         self.aborted = true;
     }
 
+    /// Whether the mission was aborted.
+    pub fn is_aborted(&self) -> bool {
+        self.aborted
+    }
+
     /// Whether a plan is being executed.
     pub fn has_plan(&self) -> bool {
         self.exec.is_some()

@@ -202,8 +202,6 @@ pub struct ControlWork {
     planner: lodestar_supervisor::State,
     /// The controller's own state (plan, executor, abort).
     state: lodestar_controller::State,
-    /// The supervisor aborted the mission (no plan will come).
-    aborted: bool,
 }
 
 impl ControlWork {
@@ -217,7 +215,6 @@ impl ControlWork {
             env,
             planner: supervisor_state()?,
             state: lodestar_controller::State::default(),
-            aborted: false,
         })
     }
 
@@ -235,7 +232,7 @@ impl ControlWork {
         heading: &HeadingEstimate,
         out: &mut VelocityCommand,
     ) {
-        if !self.state.has_plan() && !self.aborted && detected(obs) {
+        if !self.state.has_plan() && !self.state.is_aborted() && detected(obs) {
             self.plan_from(obs);
         }
         let t = self
@@ -257,7 +254,6 @@ impl ControlWork {
         if self.planner.state == MissionState::Aborted {
             // The mission status would say so: the controller commands `Aborted` from then on.
             self.state.abort();
-            self.aborted = true;
         }
         let Some(plan) = actions.plan else { return };
         // An unusable plan leaves the controller without one, as the service (which logs it).
