@@ -227,6 +227,8 @@ fn graph_toml(shape: Shape, dir: &Path, capacity: usize) -> String {
         None => String::new(),
     };
     let hz = rate.hz().unwrap_or(0.0);
+    // The mission the UDS chain's stages are configured with too (one source of truth).
+    let m = lodestar_bench::work::bench_mission();
     let scan_rec = dir.join("scan.json");
     let motor_rec = dir.join("motor.json");
     let mut extra = String::new();
@@ -253,11 +255,11 @@ name = "bench"
 description = "latency of the real data path, paced synthetic scans"
 
 [mission]
-goal = [40.0, 0.0, 0.0]
-landmark = [2.0, 1.0]
-seed = 1
-sim_rate_hz = 100.0
-control_divisor = 8
+goal = [{g0:?}, {g1:?}, {g2:?}]
+landmark = [{l0:?}, {l1:?}]
+seed = {seed}
+sim_rate_hz = {sim_hz:?}
+control_divisor = {divisor}
 
 [[process]]
 id = "scan"
@@ -269,7 +271,7 @@ rate_hz = {hz}
 beams = {beams}
 record_path = "{scan_rec}"
 record_capacity = {capacity}
-landmark_diameter_m = 0.2
+landmark_diameter_m = {diameter:?}
 
 [[process]]
 id = "landmarks"
@@ -277,7 +279,7 @@ binary = "lodestar-landmarks"
 subscribes = ["lodestar/scan/points", "lodestar/control/wheel_cmd"]
 publishes = ["lodestar/landmarks/detections"]
 {c1}[process.params]
-landmark_diameter_m = 0.2
+landmark_diameter_m = {diameter:?}
 
 [[process]]
 id = "orientation"
@@ -313,6 +315,15 @@ watchdog_periods = 3
 record_path = "{motor_rec}"
 record_capacity = {capacity}
 "#,
+        g0 = m.goal[0],
+        g1 = m.goal[1],
+        g2 = m.goal[2],
+        l0 = m.landmark[0],
+        l1 = m.landmark[1],
+        seed = m.seed,
+        sim_hz = m.sim_rate_hz,
+        divisor = m.control_divisor,
+        diameter = lodestar_bench::work::LANDMARK_DIAMETER_M,
         c0 = cpus(0),
         c1 = cpus(1),
         c2 = cpus(2),
