@@ -269,10 +269,10 @@ struct Recent([Option<LandmarkObservation>; 8]);
 impl Recent {
     /// Stores every observation received since the last call.
     fn take(&mut self, from: &Reader<LandmarkObservation>) -> Result<(), NodeError> {
-        while let Some(o) = from.receive()? {
+        from.for_each(|o| {
             let slot = (o.header.seq % self.0.len() as u64) as usize;
             self.0[slot] = Some(*o);
-        }
+        })?;
         Ok(())
     }
 

@@ -147,9 +147,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             c.for_each(&mut take)?;
         }
         if let Some(c) = &quiet_commands {
-            while let Some(s) = c.receive()? {
-                take(&s);
-            }
+            c.for_each(&mut take)?;
         }
         scans.drain_events()?;
         if lockstep && last_stamp.is_some() && motion_stamp != last_stamp {

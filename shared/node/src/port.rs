@@ -190,6 +190,16 @@ impl<T: Sample> Reader<T> {
     pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
         self.port.receive().map_err(|_| NodeError::Receive)
     }
+
+    /// Calls `f` on every pending sample, oldest first. Returns the count.
+    pub fn for_each(&self, mut f: impl FnMut(&T)) -> Result<usize, NodeError> {
+        let mut n = 0;
+        while let Some(s) = self.receive()? {
+            f(&s);
+            n += 1;
+        }
+        Ok(n)
+    }
 }
 
 /// Opens (or creates) `topic`'s services on `node`.
