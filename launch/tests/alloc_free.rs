@@ -12,10 +12,10 @@
 //! block per sample sent** — `Publisher::loan_uninit` (also behind `send_copy` and `loan`)
 //! `Rc::new`s the loaned chunk's shared state (`ChunkMutSharedState::new`,
 //! `port/details/chunk_mut_shared_state.rs`); receiving, `notify`, `try_wait` and
-//! `Listener::timed_wait` allocate nothing; a `WaitSet` wake-up
-//! (`wait_and_process_once`) allocates two more blocks (the fired attachments are collected
-//! into fresh `Vec`s). Avoiding them needs iceoryx2 changes (a pooled loan state) or, for the
-//! WaitSet, a single-input consumer waiting on its listener directly.
+//! `Listener::timed_wait` allocate nothing; lodestar's wait loop (`waitloop::run`) allocates
+//! its two tables once when it starts and nothing per wake-up (iceoryx2's own WaitSet, used
+//! before the wake words, allocated two blocks per wake-up). Avoiding the loan's block needs an
+//! iceoryx2 change (a pooled loan state).
 
 use iceoryx2::prelude::*;
 use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
@@ -23,26 +23,28 @@ use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_msgs::{
     HeadingEstimate, LandmarkObservation, NodeRole, Sample, VelocityCommand, topics,
 };
-use lodestar_node::{NodeEnv, ServiceConfig};
+use lodestar_node::{
+    Domain, Flow, Ipc, NodeEnv, NodeError, ServiceConfig, Shutdown, WaitSet, waitloop,
+};
 use lodestar_testkit::{CountingAlloc, allocations};
 use std::time::Duration;
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
-fn local_node(test: &str) -> Node<local::Service> {
-    let mut cfg = iceoryx2::config::Config::default();
-    let prefix = format!("lodestar_alloc_{}_{test}_", std::process::id());
-    cfg.global.prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes()).unwrap();
-    NodeBuilder::new()
-        .config(&cfg)
-        .create::<local::Service>()
-        .unwrap()
+/// A node of lodestar's service type in a fresh domain (removed by the caller).
+fn test_node(test: &str) -> (Node<Ipc>, Domain) {
+    let domain = Domain::with_prefix(&format!("lodestar_alloc_{}_{test}_", std::process::id()));
+    let node = NodeBuilder::new()
+        .config(&domain.iox2_config().unwrap())
+        .create::<Ipc>()
+        .unwrap();
+    (node, domain)
 }
 
 #[test]
 fn issue_6_data_path_allocates_only_iceoryx2_loans() {
-    let node = local_node("path");
+    let (node, domain) = test_node("path");
     let scan_t = topics::SCAN.open(&node).unwrap();
     let lm_t = topics::LANDMARK.open(&node).unwrap();
     let hd_t = topics::HEADING.open(&node).unwrap();
@@ -141,36 +143,32 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
         "{n} allocations in 1000 steady-state iterations of the data path (expected exactly \
          iceoryx2's one per sent sample: 4000)"
     );
+    drop((scan_t, lm_t, hd_t, cmd_t));
+    drop((scan_p, scan_s, lm_p, lm_s, hd_p, hd_s, cmd_p, cmd_s));
+    drop(node);
+    domain.remove_all();
 }
 
 #[test]
 fn issue_6_listener_and_waitset_allocations_are_as_measured() {
-    let node = local_node("wait");
+    let (node, domain) = test_node("wait");
     let t = topics::HEADING.open(&node).unwrap();
     let (p, s) = (t.publisher().unwrap(), t.subscriber().unwrap());
-    let ws = WaitSetBuilder::new().create::<local::Service>().unwrap();
-    let _g = ws
-        .attach_deadline(&s.listener, Duration::from_secs(1))
-        .unwrap();
-    let step = |use_waitset: bool| {
-        p.publish(&HeadingEstimate::ZEROED).unwrap();
-        if use_waitset {
-            ws.wait_and_process_once(|_| CallbackProgression::Continue)
-                .unwrap();
-        } else {
-            s.listener
-                .timed_wait(|_| {}, Duration::from_secs(1))
-                .unwrap();
-        }
+    let publish = || p.publish(&HeadingEstimate::ZEROED).unwrap();
+    // A single listener waited on directly (its thread's wake word).
+    let step = || {
+        publish();
+        s.listener
+            .timed_wait(|_| {}, Duration::from_secs(1))
+            .unwrap();
         while s.receive().unwrap().is_some() {}
     };
     for _ in 0..100 {
-        step(false);
-        step(true);
+        step();
     }
     let listener = allocations(|| {
         for _ in 0..1000 {
-            step(false);
+            step();
         }
     });
     let parts = [
@@ -201,21 +199,43 @@ fn issue_6_listener_and_waitset_allocations_are_as_measured() {
         }),
     ];
     eprintln!("send/notify/drain/receive per 1000: {parts:?}");
+    // lodestar's wait loop: 1000 wake-ups, each publishing the next sample from the callback
+    // (the notify wakes this very thread's loop), with a deadline attached as in the services.
+    let ws = WaitSet::new(&node).unwrap();
+    let g = ws
+        .attach_deadline(&s.listener, Duration::from_secs(1))
+        .unwrap();
+    let mut wakes = 0;
     let waitset = allocations(|| {
-        for _ in 0..1000 {
-            step(true);
-        }
+        publish();
+        waitloop::run::<NodeError>(&node, &ws, &Shutdown::callback_only(), |id| {
+            assert!(id.has_event_from(&g), "no deadline can pass here");
+            while s.receive().unwrap().is_some() {}
+            wakes += 1;
+            if wakes == 1000 {
+                return Ok(Flow::Stop);
+            }
+            publish();
+            Ok(Flow::Continue)
+        })
+        .unwrap();
     });
     eprintln!(
-        "allocations per wake-up: listener.timed_wait {}, WaitSet {}",
+        "allocations per wake-up: listener.timed_wait {}, wait loop {} for {wakes} wake-ups",
         listener as f64 / 1000.0,
-        waitset as f64 / 1000.0
+        waitset
     );
-    // One per send (iceoryx2's loan), nothing in timed_wait / receive.
+    // One per send (iceoryx2's loan), nothing in notify, timed_wait, try_wait or receive.
+    assert_eq!(parts, [1000, 0, 0, 0]);
     assert_eq!(listener, 1000, "publish + Listener::timed_wait + receive");
-    // The WaitSet adds two per wake-up (iceoryx2 0.10, measured).
+    // The loop allocates its two tables once on entry, nothing per wake-up.
     assert_eq!(
-        waitset, 3000,
-        "publish + WaitSet::wait_and_process_once + receive"
+        waitset,
+        1000 + 2,
+        "1000 × (publish + wake-up + receive) + the loop's setup"
     );
+    drop(ws);
+    drop((p, s, t, node));
+    domain.remove_all();
+    assert!(domain.shm_files().is_empty());
 }

@@ -316,7 +316,7 @@ struct Run<'g> {
     tx: Sender<Event>,
     rx: Receiver<Event>,
     procs: Vec<Proc>,
-    node: Option<iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>>,
+    node: Option<iceoryx2::node::Node<lodestar_node::Ipc>>,
     monitor: Option<Monitor>,
     started: bool,
     last_status: Option<MissionStatus>,

@@ -10,7 +10,9 @@ use lodestar_msgs::{
     GroundTruth, MissionCommand, MissionCommandKind, MissionStatus, NodeRole, Plan, topics,
 };
 use lodestar_node::port::{Bell, Doorbell};
-use lodestar_node::{Domain, Inbox, Outbox, Stamp, topics as node_topics};
+use lodestar_node::{
+    Domain, Flow, Inbox, Outbox, Shutdown, Stamp, topics as node_topics, waitloop,
+};
 use std::collections::VecDeque;
 use std::sync::mpsc::Sender;
 use std::sync::{Arc, Mutex};
@@ -49,14 +51,14 @@ pub struct Monitor {
 }
 
 /// A node of the launcher in `domain` that leaves signals to the launcher.
-pub fn launcher_node(domain: &Domain, name: &str) -> anyhow::Result<Node<ipc::Service>> {
+pub fn launcher_node(domain: &Domain, name: &str) -> anyhow::Result<Node<lodestar_node::Ipc>> {
     let config = domain.iox2_config()?;
     let name = NodeName::new(name).map_err(|e| anyhow::anyhow!("node name: {e:?}"))?;
     NodeBuilder::new()
         .name(&name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<lodestar_node::Ipc>()
         .map_err(|e| anyhow::anyhow!("cannot create the launcher's iceoryx2 node: {e:?}"))
 }
 
@@ -65,7 +67,7 @@ impl Monitor {
     /// [`Event::MonitorFailed`]).
     pub fn spawn(
         domain: &Domain,
-        main_node: &Node<ipc::Service>,
+        main_node: &Node<lodestar_node::Ipc>,
         watch: Watch,
         tx: Sender<Event>,
     ) -> anyhow::Result<Self> {
@@ -126,83 +128,60 @@ fn run(
         .then(|| Inbox::open(&node, &topics::PLAN))
         .transpose()?;
 
-    let ws = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let ws = lodestar_node::WaitSet::new(&node)?;
     let err = |e| anyhow::anyhow!("waitset attach: {e:?}");
     let g_control = ws.attach_notification(control.listener()).map_err(err)?;
-    let _g_status = status
-        .as_ref()
-        .map(|i| ws.attach_notification(i.listener()))
-        .transpose()
-        .map_err(err)?;
-    let _g_truth = truth
-        .as_ref()
-        .map(|i| ws.attach_notification(i.listener()))
-        .transpose()
-        .map_err(err)?;
-    let _g_plan = plan
-        .as_ref()
-        .map(|i| ws.attach_notification(i.listener()))
-        .transpose()
-        .map_err(err)?;
+    for i in [
+        status.as_ref().map(|i| i.listener()),
+        truth.as_ref().map(|i| i.listener()),
+        plan.as_ref().map(|i| i.listener()),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        ws.attach_notification(i).map_err(err)?;
+    }
     let _ = tx.send(Event::MonitorReady);
 
     let mut quit = false;
-    let mut failure: Option<anyhow::Error> = None;
-    let res = ws.wait_and_process(|id| {
-        let mut step = || -> anyhow::Result<()> {
-            if id.has_event_from(&g_control) {
-                control.take()?;
-                loop {
-                    let r = queue.lock().expect("monitor queue").pop_front();
-                    match r {
-                        None => break,
-                        Some(Request::Start) => {
-                            start.ring()?;
-                        }
-                        Some(Request::Abort) => {
-                            let now = lodestar_msgs::monotonic_now_ns();
-                            command.send(Stamp::Source(now), now, |c| {
-                                c.kind = MissionCommandKind::Abort.into();
-                            })?;
-                        }
-                        Some(Request::Quit) => quit = true,
+    // The launcher's main thread handles the signals (sigwait): none here.
+    waitloop::run::<anyhow::Error>(&node, &ws, &Shutdown::callback_only(), |id| {
+        if id.has_event_from(&g_control) {
+            control.take()?;
+            loop {
+                let r = queue.lock().expect("monitor queue").pop_front();
+                match r {
+                    None => break,
+                    Some(Request::Start) => {
+                        start.ring()?;
                     }
+                    Some(Request::Abort) => {
+                        let now = lodestar_msgs::monotonic_now_ns();
+                        command.send(Stamp::Source(now), now, |c| {
+                            c.kind = MissionCommandKind::Abort.into();
+                        })?;
+                    }
+                    Some(Request::Quit) => quit = true,
                 }
             }
-            // Drain every input on every wake-up (cheap; events coalesce).
-            if let Some(i) = &status {
-                i.for_each(|s| {
-                    let _ = tx.send(Event::Status(*s));
-                })?;
-            }
-            if let Some(i) = &truth {
-                i.for_each(|s| {
-                    let _ = tx.send(Event::Truth(*s));
-                })?;
-            }
-            if let Some(i) = &plan {
-                i.for_each(|s| {
-                    let _ = tx.send(Event::Plan(Box::new(*s)));
-                })?;
-            }
-            Ok(())
-        };
-        if let Err(e) = step() {
-            failure = Some(e);
-            return CallbackProgression::Stop;
         }
-        if quit {
-            CallbackProgression::Stop
-        } else {
-            CallbackProgression::Continue
+        // Drain every input on every wake-up (cheap; events coalesce).
+        if let Some(i) = &status {
+            i.for_each(|s| {
+                let _ = tx.send(Event::Status(*s));
+            })?;
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    res.map_err(|e| anyhow::anyhow!("monitor wait: {e:?}"))?;
+        if let Some(i) = &truth {
+            i.for_each(|s| {
+                let _ = tx.send(Event::Truth(*s));
+            })?;
+        }
+        if let Some(i) = &plan {
+            i.for_each(|s| {
+                let _ = tx.send(Event::Plan(Box::new(*s)));
+            })?;
+        }
+        Ok(if quit { Flow::Stop } else { Flow::Continue })
+    })?;
     Ok(())
 }

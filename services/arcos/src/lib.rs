@@ -32,7 +32,7 @@
 
 pub mod link;
 
-use iceoryx2::prelude::{Node, ipc};
+use iceoryx2::prelude::Node;
 use link::SplitLink;
 use lodestar_algo::profile::RobotProfile;
 use lodestar_drivers::arcos::{
@@ -319,7 +319,7 @@ struct DeviceJob {
 }
 
 impl DeviceJob {
-    fn open_bell(&self) -> Result<(Node<ipc::Service>, Bell), String> {
+    fn open_bell(&self) -> Result<(Node<lodestar_node::Ipc>, Bell), String> {
         lodestar_node::thread::open_bell(&self.domain, &self.node_name, &self.wake)
     }
 

@@ -17,7 +17,6 @@ use lodestar_node::{
     Ctx, Flow, Inbox, LoopExit, NodeError, Outbox, Shutdown, Stamp, sys, topics as node_topics,
     waitloop,
 };
-use std::time::Duration;
 
 /// The bench source's settings.
 #[derive(Debug, Clone)]
@@ -80,19 +79,21 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
     let template = synthetic_scan(cfg.beams, cfg.landmark, cfg.diameter_m);
     let mut sent: Vec<u64> = Vec::with_capacity(cfg.record_capacity);
     let go = Doorbell::open(&ctx.node, node_topics::LAUNCH_START)?;
+    let ws = ctx.waitset()?;
+    let g_go = ws
+        .attach_notification(go.listener())
+        .map_err(|e| NodeError::setup("waitset attachment", e))?;
     ctx.ready()?;
-    // Blocks until "go"; wakes every 100 ms only to notice SIGINT/SIGTERM before it.
-    let mut started = false;
-    while !started {
-        if let Err(e) = ctx.node.wait(Duration::ZERO) {
-            return Ok(match e {
-                iceoryx2::node::NodeWaitFailure::Interrupt => LoopExit::Interrupt,
-                _ => LoopExit::Terminate,
-            });
-        }
-        go.listener()
-            .timed_wait(|_| started = true, Duration::from_millis(100))
-            .map_err(|_| NodeError::Event)?;
+    // Blocks until "go" (or SIGINT/SIGTERM, which end the run before it started).
+    let waited = waitloop::run::<NodeError>(&ctx.node, &ws, &Shutdown::signals(), |id| {
+        Ok(if id.has_event_from(&g_go) {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
+    })?;
+    if waited != LoopExit::Stopped {
+        return Ok(waited);
     }
     let period_ns = if cfg.rate_hz > 0.0 {
         (1e9 / cfg.rate_hz) as u64
@@ -102,11 +103,12 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
     let start = lodestar_msgs::monotonic_now_ns() + period_ns;
     let mut i: u64 = 0;
     let exit = loop {
-        // SIGINT/SIGTERM (iceoryx2's handler): checked once per sample, outside the data path.
-        match ctx.node.wait(Duration::ZERO) {
-            Ok(()) => {}
-            Err(iceoryx2::node::NodeWaitFailure::Interrupt) => break LoopExit::Interrupt,
-            Err(_) => break LoopExit::Terminate,
+        // SIGINT/SIGTERM (lodestar's handler, installed by the wait above): a flag, read once
+        // per sample; a signal also cuts the pacing sleep short.
+        match sys::termination_signal() {
+            None => {}
+            Some(sys::SIGINT) => break LoopExit::Interrupt,
+            Some(_) => break LoopExit::Terminate,
         }
         if period_ns > 0 {
             sys::sleep_until_ns(start + i * period_ns);

@@ -25,7 +25,7 @@
 //! Device paths may start with `{run}` (the run's folder, e.g. where `lodestar-emulators` links
 //! its pseudo-terminals). Real time only: a lockstep run is a configuration error.
 
-use iceoryx2::prelude::{Node, ipc};
+use iceoryx2::prelude::Node;
 use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_algo::profile::RobotProfile;
 use lodestar_drivers::scip::{ScanRange, SweepMerger, UrgConfig, UrgDevice, UrgScan};
@@ -397,7 +397,7 @@ impl ReaderJob {
         device.stop();
     }
 
-    fn open_bell(&self) -> Result<(Node<ipc::Service>, Bell), String> {
+    fn open_bell(&self) -> Result<(Node<lodestar_node::Ipc>, Bell), String> {
         lodestar_node::thread::open_bell(&self.domain, &self.node_name, &self.wake)
     }
 }

@@ -4,6 +4,8 @@ use crate::clock::RunClock;
 use crate::env::{NodeEnv, signal_ready};
 use crate::error::NodeError;
 use crate::port::{Inbox, Outbox, Reader};
+use crate::waitloop::WaitSet;
+use crate::wake::Ipc;
 use iceoryx2::prelude::*;
 use lodestar_msgs::{NodeRole, Sample, Topic};
 
@@ -12,7 +14,7 @@ pub struct Ctx {
     /// What the launcher handed over.
     pub env: NodeEnv,
     /// The iceoryx2 node (name = process id), in the run's domain.
-    pub node: Node<ipc::Service>,
+    pub node: Node<Ipc>,
     /// Monotonic in real time, simulated in lockstep.
     pub clock: RunClock,
 }
@@ -26,7 +28,9 @@ impl Ctx {
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
-            .create::<ipc::Service>()
+            // Signals are lodestar's own (`waitloop::run`), never iceoryx2's handler.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
             .map_err(|e| NodeError::setup("node", e))?;
         let clock = RunClock::for_run(env.lockstep);
         Ok(Self { env, node, clock })
@@ -56,11 +60,9 @@ impl Ctx {
         Reader::open(&self.node, topic)
     }
 
-    /// A WaitSet that returns on SIGINT/SIGTERM.
-    pub fn waitset(&self) -> Result<WaitSet<ipc::Service>, NodeError> {
-        WaitSetBuilder::new()
-            .create::<ipc::Service>()
-            .map_err(|e| NodeError::setup("waitset", e))
+    /// A wait set for this thread's inputs (see [`crate::waitloop`]).
+    pub fn waitset<'a>(&self) -> Result<WaitSet<'a>, NodeError> {
+        WaitSet::new(&self.node)
     }
 
     /// The readiness handshake: tells the launcher this process's ports are open.

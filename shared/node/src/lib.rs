@@ -3,8 +3,9 @@
 //! The runtime every lodestar process shares: the launcher ↔ process contract ([`env`]), the
 //! iceoryx2 node of one run's domain ([`domain`], [`Ctx`]), typed configuration ([`config`]),
 //! tracing to stderr ([`init_tracing`]), clocks ([`clock`]), typed ports that pair each
-//! publish-subscribe service with the event service of the same name ([`port`]), and the blocking
-//! wake-up loop with deadline watchdogs ([`waitloop`]).
+//! publish-subscribe service with the event service of the same name ([`port`]), the service
+//! type whose events are futexes ([`wake`]) and the blocking wake-up loop with deadline watchdogs
+//! ([`waitloop`]).
 //!
 //! # Layout
 //! - [`env`]: what the launcher hands every child (`LODESTAR_NODE`, JSON) and the readiness line.
@@ -16,8 +17,11 @@
 //!   wake-ups).
 //! - [`topics`]: the launcher's and the base's topics (beyond `lodestar_msgs::topics`).
 //! - [`thread`]: helper threads' own node + wake bell, and their readiness handshake.
-//! - [`sys`]: the few libc calls the launcher needs (signals, parent-death signal); the only `unsafe`.
-//! - [`waitloop`]: the one blocking loop (WaitSet, listeners with deadlines, signals → shutdown).
+//! - [`sys`]: the few libc calls std lacks (signals, futexes, mappings, parent-death signal, affinity).
+//! - [`wake`]: [`Ipc`], lodestar's iceoryx2 service type, whose events ring one futex per
+//!   waiting thread (its wake word).
+//! - [`waitloop`]: the one blocking loop ([`WaitSet`]: listeners, deadlines, intervals; signals →
+//!   shutdown).
 #![deny(unsafe_code)]
 
 pub mod clock;
@@ -33,6 +37,7 @@ pub mod thread;
 pub mod topics;
 pub mod trace;
 pub mod waitloop;
+pub mod wake;
 
 pub use clock::{Clock, MonotonicClock, SimClock};
 pub use config::{ConfigError, ServiceConfig};
@@ -43,7 +48,8 @@ pub use error::NodeError;
 pub use port::{Bell, Doorbell, Inbox, Outbox, Reader, Stamp};
 pub use service::{check_params, service_main};
 pub use trace::init_tracing;
-pub use waitloop::{Flow, LoopExit, Shutdown};
+pub use waitloop::{AttachmentId, Flow, Guard, LoopExit, Shutdown, WaitSet};
+pub use wake::Ipc;
 
 /// Exit code of a process that stopped cleanly (mission done, or asked to stop).
 pub const EXIT_OK: u8 = 0;

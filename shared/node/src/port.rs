@@ -5,6 +5,7 @@
 //! Never assume one wake-up per sample: events coalesce.
 
 use crate::error::NodeError;
+use crate::wake::Ipc;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
@@ -26,17 +27,13 @@ pub struct Outbox<T: Sample> {
     name: &'static str,
     role: NodeRole,
     seq: u64,
-    port: TopicPublisher<ipc::Service, T>,
-    _channel: Channel<ipc::Service, T>,
+    port: TopicPublisher<Ipc, T>,
+    _channel: Channel<Ipc, T>,
 }
 
 impl<T: Sample> Outbox<T> {
     /// Opens `topic` for publishing as `role`.
-    pub fn open(
-        node: &Node<ipc::Service>,
-        topic: &Topic<T>,
-        role: NodeRole,
-    ) -> Result<Self, NodeError> {
+    pub fn open(node: &Node<Ipc>, topic: &Topic<T>, role: NodeRole) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
             .publisher()
@@ -94,13 +91,13 @@ impl<T: Sample> Outbox<T> {
 /// The receiving end of a topic: subscriber + listener.
 pub struct Inbox<T: Sample> {
     name: &'static str,
-    port: TopicSubscriber<ipc::Service, T>,
-    _channel: Channel<ipc::Service, T>,
+    port: TopicSubscriber<Ipc, T>,
+    _channel: Channel<Ipc, T>,
 }
 
 impl<T: Sample> Inbox<T> {
     /// Opens `topic` for receiving.
-    pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
+    pub fn open(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
             .subscriber()
@@ -118,23 +115,23 @@ impl<T: Sample> Inbox<T> {
     }
 
     /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
+    pub fn listener(&self) -> &Listener<Ipc> {
         &self.port.listener
     }
 
-    /// Consumes every pending event (call on each wake-up before draining the subscriber).
-    /// Returns whether a publisher was reported dead.
+    /// Consumes every pending event not yet taken by the wait loop (which consumes the events
+    /// that wake it). Returns whether a publisher was reported dead among them.
     pub fn drain_events(&self) -> Result<bool, NodeError> {
         self.port.drain_events().map_err(|_| NodeError::Event)
     }
 
     /// The next received sample, oldest first (zero copy).
-    pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+    pub fn receive(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
         self.port.receive().map_err(|_| NodeError::Receive)
     }
 
     /// Drains events and samples, keeping only the newest sample (latest-value consumers).
-    pub fn latest(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+    pub fn latest(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
         self.drain_events()?;
         let mut last = None;
         while let Some(s) = self.receive()? {
@@ -161,13 +158,13 @@ impl<T: Sample> Inbox<T> {
 /// does not notify it, so it costs neither a wake-up nor an event syscall on the data path.
 pub struct Reader<T: Sample> {
     name: &'static str,
-    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
-    _channel: Channel<ipc::Service, T>,
+    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    _channel: Channel<Ipc, T>,
 }
 
 impl<T: Sample> Reader<T> {
     /// Opens `topic` for reading without a listener.
-    pub fn open(node: &Node<ipc::Service>, topic: &Topic<T>) -> Result<Self, NodeError> {
+    pub fn open(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
             .pubsub
@@ -187,7 +184,7 @@ impl<T: Sample> Reader<T> {
     }
 
     /// The next received sample, oldest first (zero copy).
-    pub fn receive(&self) -> Result<Option<IoxSample<ipc::Service, T, ()>>, NodeError> {
+    pub fn receive(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
         self.port.receive().map_err(|_| NodeError::Receive)
     }
 
@@ -204,9 +201,9 @@ impl<T: Sample> Reader<T> {
 
 /// Opens (or creates) `topic`'s services on `node`.
 fn open_channel<T: Sample>(
-    node: &Node<ipc::Service>,
+    node: &Node<Ipc>,
     topic: &Topic<T>,
-) -> Result<Channel<ipc::Service, T>, NodeError> {
+) -> Result<Channel<Ipc, T>, NodeError> {
     topic
         .open(node)
         .map_err(|e| NodeError::setup("topic", e.to_string()))
@@ -217,10 +214,7 @@ fn service_name(name: &str) -> Result<ServiceName, NodeError> {
 }
 
 /// Opens (or creates) the bare event service `name`.
-pub fn open_event(
-    node: &Node<ipc::Service>,
-    name: &str,
-) -> Result<event::PortFactory<ipc::Service>, NodeError> {
+pub fn open_event(node: &Node<Ipc>, name: &str) -> Result<event::PortFactory<Ipc>, NodeError> {
     node.service_builder(&service_name(name)?)
         .event()
         .open_or_create()
@@ -229,13 +223,13 @@ pub fn open_event(
 
 /// A bare event, sending end (e.g. the launcher's start signal).
 pub struct Bell {
-    notifier: Notifier<ipc::Service>,
-    _event: event::PortFactory<ipc::Service>,
+    notifier: Notifier<Ipc>,
+    _event: event::PortFactory<Ipc>,
 }
 
 impl Bell {
     /// Opens event `name` for notifying.
-    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, NodeError> {
+    pub fn open(node: &Node<Ipc>, name: &str) -> Result<Self, NodeError> {
         let event = open_event(node, name)?;
         let notifier = event
             .notifier_builder()
@@ -255,13 +249,13 @@ impl Bell {
 
 /// A bare event, receiving end (e.g. waiting for the launcher's start signal).
 pub struct Doorbell {
-    listener: Listener<ipc::Service>,
-    _event: event::PortFactory<ipc::Service>,
+    listener: Listener<Ipc>,
+    _event: event::PortFactory<Ipc>,
 }
 
 impl Doorbell {
     /// Opens event `name` for listening.
-    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, NodeError> {
+    pub fn open(node: &Node<Ipc>, name: &str) -> Result<Self, NodeError> {
         let event = open_event(node, name)?;
         let listener = event
             .listener_builder()
@@ -274,11 +268,12 @@ impl Doorbell {
     }
 
     /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
+    pub fn listener(&self) -> &Listener<Ipc> {
         &self.listener
     }
 
-    /// Consumes pending rings; returns whether there was any.
+    /// Consumes pending rings; returns whether there was any. (A wait loop with this doorbell
+    /// attached has consumed the ring that woke it: `has_event_from` is the ring.)
     pub fn take(&self) -> Result<bool, NodeError> {
         let mut any = false;
         self.listener

@@ -1,10 +1,13 @@
-//! The few operating-system calls the launcher needs that std does not offer: blocking and
-//! waiting for termination signals, sending a signal to a pid, and asking the kernel to signal a
-//! child when the launcher dies, CPU affinity, an absolute-deadline sleep for paced sources, and
-//! the CPU time of a child. This module holds the crate's only `unsafe` code.
+//! The few operating-system calls that std does not offer: blocking and waiting for termination
+//! signals (the launcher), the processes' termination handler that wakes their waiting loops,
+//! futex wait and wake, shared mappings, sending a signal to a pid, and asking the kernel to
+//! signal a child when the launcher dies, CPU affinity, an absolute-deadline sleep for paced
+//! sources, and the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations,
+//! this module holds the crate's `unsafe` code.
 #![allow(unsafe_code)]
 
 use std::process::Command;
+use std::sync::atomic::{AtomicI32, AtomicPtr, AtomicU32, AtomicUsize, Ordering};
 
 /// Blocks SIGINT and SIGTERM in the calling thread (and the threads it spawns afterwards) so that
 /// [`wait_termination_signal`] can take them synchronously. Call first thing in `main`.
@@ -205,6 +208,200 @@ pub fn cpu_time_ns(pid: u32) -> Option<u64> {
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
     let hz = if hz > 0 { hz as u64 } else { 100 };
     Some(ticks * (1_000_000_000 / hz))
+}
+
+/// Blocks while `word` holds `expected`: `FUTEX_WAIT` (shared, so that processes mapping the
+/// same memory meet), with a relative `CLOCK_MONOTONIC` timeout (`None`: none). Returns on a
+/// wake-up, a changed value (`EAGAIN`), the timeout or a signal (`EINTR`): the caller re-checks.
+pub fn futex_wait(
+    word: &AtomicU32,
+    expected: u32,
+    timeout: Option<std::time::Duration>,
+) -> std::io::Result<()> {
+    let ts = timeout.map(|t| libc::timespec {
+        tv_sec: t.as_secs().min(i64::MAX as u64) as libc::time_t,
+        tv_nsec: t.subsec_nanos() as libc::c_long,
+    });
+    let ts_ptr = ts
+        .as_ref()
+        .map_or(std::ptr::null(), |t| t as *const libc::timespec);
+    // SAFETY: `word` is a live, aligned u32; FUTEX_WAIT only reads it and the timespec, which
+    // lives on this stack frame for the call (or is null: no timeout).
+    let rc = unsafe {
+        libc::syscall(
+            libc::SYS_futex,
+            word.as_ptr(),
+            libc::FUTEX_WAIT,
+            expected,
+            ts_ptr,
+        )
+    };
+    if rc == 0 {
+        return Ok(());
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EAGAIN) | Some(libc::ETIMEDOUT) | Some(libc::EINTR) => Ok(()),
+        _ => Err(e),
+    }
+}
+
+/// Wakes every waiter blocked in [`futex_wait`] on `word` (async-signal-safe: one syscall).
+pub fn futex_wake(word: &AtomicU32) -> std::io::Result<()> {
+    // SAFETY: `word` is a live, aligned u32; FUTEX_WAKE does not access memory beyond it.
+    let rc = unsafe { libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAKE, i32::MAX) };
+    if rc >= 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// A shared read-write mapping of a whole file (the wake words of [`crate::wake`]).
+pub(crate) struct Mapping {
+    ptr: std::ptr::NonNull<u8>,
+    len: usize,
+}
+
+// SAFETY: the mapping is plain memory that stays mapped until `Drop`; everything placed in it
+// is accessed through atomics.
+unsafe impl Send for Mapping {}
+// SAFETY: as above.
+unsafe impl Sync for Mapping {}
+
+impl Mapping {
+    /// Maps `len` bytes of `file` shared, read-write.
+    pub(crate) fn new(file: &std::fs::File, len: usize) -> std::io::Result<Self> {
+        use std::os::fd::AsRawFd;
+        // SAFETY: a fresh mapping (address chosen by the kernel) of an open file descriptor;
+        // the result is checked for MAP_FAILED before use.
+        let p = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                file.as_raw_fd(),
+                0,
+            )
+        };
+        if p == libc::MAP_FAILED {
+            return Err(std::io::Error::last_os_error());
+        }
+        let ptr = std::ptr::NonNull::new(p.cast::<u8>())
+            .ok_or_else(|| std::io::Error::other("mmap returned null"))?;
+        Ok(Self { ptr, len })
+    }
+
+    /// The mapping's first bytes as a `T` made of atomics (page-aligned, zero-initialised by the
+    /// kernel for a fresh file).
+    pub(crate) fn as_atomics<T: AtomicsOnly>(&self) -> &T {
+        assert!(size_of::<T>() <= self.len);
+        // SAFETY: the mapping is page-aligned, at least `size_of::<T>()` long and lives as long
+        // as `&self`; `T: AtomicsOnly` is valid for any bit pattern (zero included) and is only
+        // accessed through shared references to atomics.
+        unsafe { &*self.ptr.as_ptr().cast::<T>() }
+    }
+}
+
+impl Drop for Mapping {
+    fn drop(&mut self) {
+        // SAFETY: `ptr`/`len` are exactly what mmap returned; nothing borrows the mapping any
+        // more (`as_atomics` borrows `self`).
+        unsafe {
+            libc::munmap(self.ptr.as_ptr().cast(), self.len);
+        }
+    }
+}
+
+/// Types made only of atomic integers (`#[repr(C)]`): valid for every bit pattern, so they may be
+/// laid over shared memory.
+///
+/// # Safety
+/// Implement only for `#[repr(C)]` structs whose fields are all `Atomic*` integers.
+pub(crate) unsafe trait AtomicsOnly {}
+
+/// The termination signal (SIGINT or SIGTERM) received so far, if any ([`install_termination_handler`]).
+static TERMINATION: AtomicI32 = AtomicI32::new(0);
+/// Futex words to bump and wake when a termination signal arrives (the waiting loops' words).
+static SIGNAL_WAKES: [AtomicPtr<AtomicU32>; 16] =
+    [const { AtomicPtr::new(std::ptr::null_mut()) }; 16];
+/// Signal handlers running right now (a slot is released only when this is zero).
+static IN_HANDLER: AtomicUsize = AtomicUsize::new(0);
+
+extern "C" fn on_termination(sig: libc::c_int) {
+    IN_HANDLER.fetch_add(1, Ordering::SeqCst);
+    TERMINATION.store(sig, Ordering::SeqCst);
+    for slot in &SIGNAL_WAKES {
+        let p = slot.load(Ordering::SeqCst);
+        if !p.is_null() {
+            // SAFETY: a registered word stays valid until its `SignalWake` is dropped, which
+            // clears the slot and then waits for running handlers (IN_HANDLER) to finish.
+            let word = unsafe { &*p };
+            word.fetch_add(1, Ordering::SeqCst);
+            let _ = futex_wake(word);
+        }
+    }
+    IN_HANDLER.fetch_sub(1, Ordering::SeqCst);
+}
+
+/// Installs lodestar's SIGINT/SIGTERM handler (idempotent; without `SA_RESTART`, so that a
+/// blocked wait returns): it records the signal ([`termination_signal`]) and wakes every
+/// registered waiting loop ([`SignalWake`]), so that a signal arriving just before a loop blocks
+/// is not lost.
+pub fn install_termination_handler() -> std::io::Result<()> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction is valid; the handler is an `extern "C" fn(c_int)` that
+        // only uses atomics and the futex syscall (async-signal-safe); the mask blocks both
+        // termination signals while it runs.
+        let rc = unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_termination as *const () as libc::sighandler_t;
+            sa.sa_mask = termination_set();
+            sa.sa_flags = 0;
+            libc::sigaction(sig, &sa, std::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+/// The termination signal received since [`install_termination_handler`], if any (it stays set:
+/// a process that was asked to stop stays asked).
+pub fn termination_signal() -> Option<i32> {
+    match TERMINATION.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// A futex word that the termination handler wakes while this value lives.
+pub(crate) struct SignalWake {
+    slot: usize,
+}
+
+impl SignalWake {
+    /// Registers `word` (which must outlive the returned value); `None` if every slot is taken.
+    pub(crate) fn register(word: &AtomicU32) -> Option<Self> {
+        let p = word as *const AtomicU32 as *mut AtomicU32;
+        SIGNAL_WAKES.iter().enumerate().find_map(|(slot, s)| {
+            s.compare_exchange(std::ptr::null_mut(), p, Ordering::SeqCst, Ordering::SeqCst)
+                .ok()
+                .map(|_| Self { slot })
+        })
+    }
+}
+
+impl Drop for SignalWake {
+    fn drop(&mut self) {
+        SIGNAL_WAKES[self.slot].store(std::ptr::null_mut(), Ordering::SeqCst);
+        // A handler that read the pointer before the store may still be using it.
+        while IN_HANDLER.load(Ordering::SeqCst) > 0 {
+            std::hint::spin_loop();
+        }
+    }
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 use crate::Domain;
 use crate::error::NodeError;
 use crate::port::Bell;
+use crate::wake::Ipc;
 use iceoryx2::prelude::*;
 use std::sync::mpsc::Receiver;
 use std::time::Duration;
@@ -19,14 +20,14 @@ pub fn open_bell(
     domain: &Domain,
     node_name: &str,
     wake: &str,
-) -> Result<(Node<ipc::Service>, Bell), String> {
+) -> Result<(Node<Ipc>, Bell), String> {
     let config = domain.iox2_config().map_err(|e| e.to_string())?;
     let name = NodeName::new(node_name).map_err(|e| format!("{e:?}"))?;
     let node = NodeBuilder::new()
         .name(&name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Ipc>()
         .map_err(|e| format!("node: {e:?}"))?;
     let bell = Bell::open(&node, wake).map_err(|e| e.to_string())?;
     Ok((node, bell))

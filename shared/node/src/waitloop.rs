@@ -1,15 +1,36 @@
-//! The one blocking loop of every process.
+//! The one blocking loop of every process, and its [`WaitSet`].
 //!
-//! Attach each input's listener to the WaitSet — with `attach_deadline` where staleness matters
-//! (the watchdog: the callback sees `has_missed_deadline` when no event came for that long) — and
-//! hand the WaitSet to [`run`]. On each wake-up the callback drains the woken listener and then
-//! its subscriber. SIGINT and SIGTERM end the loop ([`LoopExit::Signal`]); so does a ring on the
-//! optional [`Shutdown`] event (tests stop a service in a thread with it). No sleeps, no polling.
+//! Attach each input's listener to the [`WaitSet`] — with [`WaitSet::attach_deadline`] where
+//! staleness matters (the watchdog: the callback sees [`AttachmentId::has_missed_deadline`] when
+//! no event came for that long), [`WaitSet::attach_interval`] for a periodic tick — and hand it
+//! to [`run`]. On each wake-up the callback is called once per attachment that has something
+//! (an event, a missed deadline, a due tick) and drains that input's subscriber. SIGINT and
+//! SIGTERM end the loop ([`LoopExit::Signal`] variants); so does a ring on the optional
+//! [`Shutdown`] event (tests stop a service in a thread with it). No sleeps, no polling.
+//!
+//! # Mechanism
+//! The thread blocks in one `FUTEX_WAIT` on its wake word ([`crate::wake`]), which every
+//! notifier of every attached listener bumps, with the time to the nearest deadline or tick as
+//! the timeout. Woken, it takes the wake-ups, then checks every attached listener without
+//! blocking (a few atomic operations each, no syscall) and calls back. Because the wake-ups are
+//! taken *before* the listeners are checked, a notify that lands during the check or the
+//! callbacks makes the next wait return at once: no wake-up is lost, and events coalesce (never
+//! assume one wake-up per sample).
+//!
+//! The same attachment API as iceoryx2's WaitSet (which needs file-descriptor events:
+//! [`crate::wake::Ipc`]'s are futexes), with the same deadline and interval semantics: a
+//! deadline restarts at every event and is reported once per period without one; an interval
+//! is reported once whenever one or more of its periods elapsed.
 
 use crate::error::NodeError;
 use crate::port::Doorbell;
+use crate::sys::{self, SignalWake};
+use crate::wake::{Ipc, Wake, thread_wake};
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::{WaitSetAttachmentId, WaitSetRunResult};
+use std::cell::RefCell;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// What the callback wants next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,32 +54,164 @@ pub enum LoopExit {
     Shutdown,
 }
 
-/// How a process is told to stop besides signals: optionally, an event service to listen to.
-#[derive(Debug, Clone, Default)]
+/// How a process is told to stop besides [`Flow::Stop`]: termination signals, and optionally an
+/// event service to listen to.
+#[derive(Debug, Clone)]
 pub struct Shutdown {
+    signals: bool,
     event: Option<String>,
 }
 
+impl Default for Shutdown {
+    fn default() -> Self {
+        Self::signals()
+    }
+}
+
 impl Shutdown {
-    /// Signals only (SIGINT, SIGTERM): what a process started by the launcher uses.
+    /// SIGINT and SIGTERM: what a process started by the launcher uses. [`run`] installs
+    /// lodestar's termination handler ([`sys::install_termination_handler`]).
     pub fn signals() -> Self {
-        Self { event: None }
+        Self {
+            signals: true,
+            event: None,
+        }
     }
 
     /// Signals, or a notification on event service `name` (opened on the process's own node).
     pub fn on_event(name: &str) -> Self {
         Self {
+            signals: true,
             event: Some(name.to_string()),
+        }
+    }
+
+    /// Neither: only the callback's [`Flow::Stop`] ends the loop, and signals are left to their
+    /// current disposition (a helper thread of a process that handles signals itself, such as
+    /// the launcher's monitor).
+    pub fn callback_only() -> Self {
+        Self {
+            signals: false,
+            event: None,
         }
     }
 }
 
+/// What an attachment waits for.
+enum Kind<'a> {
+    Notification(&'a Listener<Ipc>),
+    Deadline(&'a Listener<Ipc>, Duration),
+    Interval(Duration),
+}
+
+/// The inputs of one waiting thread: listeners (plain or with a deadline) and intervals.
+pub struct WaitSet<'a> {
+    wake: Arc<Wake>,
+    attachments: RefCell<Vec<Kind<'a>>>,
+}
+
+/// An attachment of a [`WaitSet`]; compare the [`AttachmentId`]s the callback gets with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Guard {
+    index: usize,
+}
+
+/// What woke the callback: one attachment, with an event (or a due tick) or a missed deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AttachmentId {
+    index: usize,
+    missed: bool,
+}
+
+impl AttachmentId {
+    /// An event on `g`'s listener, or `g`'s interval elapsed.
+    pub fn has_event_from(&self, g: &Guard) -> bool {
+        self.index == g.index && !self.missed
+    }
+
+    /// No event on `g`'s listener for its deadline.
+    pub fn has_missed_deadline(&self, g: &Guard) -> bool {
+        self.index == g.index && self.missed
+    }
+}
+
+/// Attaching failed (an interval or deadline of zero).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct AttachError(&'static str);
+
+impl<'a> WaitSet<'a> {
+    /// A wait set for the calling thread's listeners in `node`'s domain. Listeners must have
+    /// been created by this thread ([`crate::wake`]).
+    pub fn new(node: &Node<Ipc>) -> Result<Self, NodeError> {
+        let prefix = node.config().global.prefix;
+        let prefix = std::str::from_utf8(prefix.as_bytes())
+            .map_err(|e| NodeError::setup("waitset (prefix)", e))?;
+        let wake = thread_wake(prefix).map_err(|e| NodeError::setup("waitset (wake word)", e))?;
+        Ok(Self {
+            wake,
+            attachments: RefCell::new(Vec::new()),
+        })
+    }
+
+    fn push(&self, k: Kind<'a>) -> Guard {
+        let mut a = self.attachments.borrow_mut();
+        a.push(k);
+        Guard { index: a.len() - 1 }
+    }
+
+    /// Calls back with [`AttachmentId::has_event_from`] when `listener` is notified.
+    pub fn attach_notification(&self, listener: &'a Listener<Ipc>) -> Result<Guard, AttachError> {
+        Ok(self.push(Kind::Notification(listener)))
+    }
+
+    /// Like [`WaitSet::attach_notification`], and with [`AttachmentId::has_missed_deadline`]
+    /// when `deadline` passed without a notification (then again every `deadline`).
+    pub fn attach_deadline(
+        &self,
+        listener: &'a Listener<Ipc>,
+        deadline: Duration,
+    ) -> Result<Guard, AttachError> {
+        if deadline.is_zero() {
+            return Err(AttachError("a deadline must be longer than zero"));
+        }
+        Ok(self.push(Kind::Deadline(listener, deadline)))
+    }
+
+    /// Calls back with [`AttachmentId::has_event_from`] every `period` (once when several
+    /// elapsed since the last call: ticks do not pile up).
+    pub fn attach_interval(&self, period: Duration) -> Result<Guard, AttachError> {
+        if period.is_zero() {
+            return Err(AttachError("an interval must be longer than zero"));
+        }
+        Ok(self.push(Kind::Interval(period)))
+    }
+
+    /// The number of attachments.
+    pub fn len(&self) -> usize {
+        self.attachments.borrow().len()
+    }
+
+    /// Whether nothing is attached.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The next grid point `start + k·period` after `now` (k ≥ 1).
+fn next_on_grid(start: Instant, period: Duration, now: Instant) -> Instant {
+    let behind = now.saturating_duration_since(start).as_nanos();
+    let p = period.as_nanos().max(1);
+    let k = behind / p + 1;
+    start + Duration::from_nanos((k * p).min(u64::MAX as u128) as u64)
+}
+
 /// Runs the blocking loop on `ws` until a signal, the shutdown event, [`Flow::Stop`] or an error.
 pub fn run<E>(
-    node: &Node<ipc::Service>,
-    ws: &WaitSet<ipc::Service>,
+    node: &Node<Ipc>,
+    ws: &WaitSet<'_>,
     shutdown: &Shutdown,
-    mut on_wake: impl FnMut(WaitSetAttachmentId<ipc::Service>) -> Result<Flow, E>,
+    mut on_wake: impl FnMut(AttachmentId) -> Result<Flow, E>,
 ) -> Result<LoopExit, E>
 where
     E: From<NodeError>,
@@ -67,42 +220,105 @@ where
         Some(name) => Some(Doorbell::open(node, name)?),
         None => None,
     };
-    let guard = match &bell {
-        Some(b) => Some(
-            ws.attach_notification(b.listener())
-                .map_err(|e| NodeError::setup("waitset attachment (shutdown)", e))?,
-        ),
-        None => None,
+    let _signal_wake = if shutdown.signals {
+        sys::install_termination_handler()
+            .map_err(|e| NodeError::setup("termination signal handler", e))?;
+        Some(
+            SignalWake::register(ws.wake.word())
+                .ok_or_else(|| NodeError::setup("termination signal handler", "no free slot"))?,
+        )
+    } else {
+        None
     };
-    let mut error: Option<E> = None;
-    let mut shut = false;
-    let result = ws.wait_and_process(|id| {
-        if let (Some(g), Some(b)) = (&guard, &bell)
-            && id.has_event_from(g)
+    let attachments = ws.attachments.borrow();
+    let start = Instant::now();
+    // When each deadline or interval is due next (None: a plain notification).
+    let mut due: Vec<Option<Instant>> = attachments
+        .iter()
+        .map(|k| match k {
+            Kind::Notification(_) => None,
+            Kind::Deadline(_, d) | Kind::Interval(d) => Some(start + *d),
+        })
+        .collect();
+    let mut fired: Vec<AttachmentId> = Vec::with_capacity(attachments.len());
+    loop {
+        if shutdown.signals
+            && let Some(sig) = sys::termination_signal()
         {
-            let _ = b.take();
-            shut = true;
-            return CallbackProgression::Stop;
+            return Ok(if sig == sys::SIGINT {
+                LoopExit::Interrupt
+            } else {
+                LoopExit::Terminate
+            });
         }
-        match on_wake(id) {
-            Ok(Flow::Continue) => CallbackProgression::Continue,
-            Ok(Flow::Stop) => CallbackProgression::Stop,
-            Err(e) => {
-                error = Some(e);
-                CallbackProgression::Stop
+        // Take the wake-ups first: a notify from here on makes the next wait return at once.
+        ws.wake.take();
+        if let Some(b) = &bell
+            && b.take()?
+        {
+            return Ok(LoopExit::Shutdown);
+        }
+        fired.clear();
+        let now = Instant::now();
+        for (index, kind) in attachments.iter().enumerate() {
+            let event = AttachmentId {
+                index,
+                missed: false,
+            };
+            match kind {
+                Kind::Notification(l) => {
+                    if take_events(l)? {
+                        fired.push(event);
+                    }
+                }
+                Kind::Deadline(l, d) => {
+                    if take_events(l)? {
+                        fired.push(event);
+                        due[index] = Some(now + *d);
+                    } else if let Some(t) = due[index]
+                        && now >= t
+                    {
+                        fired.push(AttachmentId {
+                            index,
+                            missed: true,
+                        });
+                        due[index] = Some(next_on_grid(t, *d, now));
+                    }
+                }
+                Kind::Interval(p) => {
+                    if let Some(t) = due[index]
+                        && now >= t
+                    {
+                        fired.push(event);
+                        due[index] = Some(next_on_grid(t, *p, now));
+                    }
+                }
             }
         }
-    });
-    if let Some(e) = error {
-        return Err(e);
+        for id in &fired {
+            if on_wake(*id)? == Flow::Stop {
+                return Ok(LoopExit::Stopped);
+            }
+        }
+        let timeout = due
+            .iter()
+            .flatten()
+            .min()
+            .map(|t| t.saturating_duration_since(Instant::now()));
+        if timeout == Some(Duration::ZERO) {
+            continue;
+        }
+        ws.wake
+            .wait(timeout)
+            .map_err(|e| NodeError::Wait(e.to_string()))?;
     }
-    match result {
-        Ok(WaitSetRunResult::Interrupt) => Ok(LoopExit::Interrupt),
-        Ok(WaitSetRunResult::TerminationRequest) => Ok(LoopExit::Terminate),
-        Ok(WaitSetRunResult::StopRequest) if shut => Ok(LoopExit::Shutdown),
-        Ok(_) => Ok(LoopExit::Stopped),
-        Err(e) => Err(NodeError::Wait(format!("{e:?}")).into()),
-    }
+}
+
+/// Consumes a listener's pending events; returns whether there was any.
+fn take_events(l: &Listener<Ipc>) -> Result<bool, NodeError> {
+    l.try_wait(|_| {})
+        .map(|n| n > 0)
+        .map_err(|_| NodeError::Event)
 }
 
 #[cfg(test)]
@@ -110,8 +326,116 @@ mod tests {
     use super::*;
     use crate::port::{Bell, Stamp};
     use crate::{Ctx, NodeEnv};
-    use lodestar_msgs::{NodeRole, VelocityCommand, topics};
+    use lodestar_msgs::{HeadingEstimate, NodeRole, VelocityCommand, topics};
     use std::time::Duration;
+
+    /// Two threads ping-pong 20,000 samples over two topics, each blocked in its own loop:
+    /// every sample is answered, in order, and no wait ever needs its (10 s) deadline — a lost
+    /// wake-up would stall the exchange and show as a missed deadline.
+    #[test]
+    fn ping_pong_loses_no_wake_up() {
+        const N: u64 = 20_000;
+        let env = NodeEnv::standalone("ping");
+        let domain = env.domain.clone();
+        let ctx = Ctx::new(env).unwrap();
+        let mut ping = ctx.publish(&topics::COMMAND, NodeRole::Control).unwrap();
+        let pongs = ctx.subscribe(&topics::HEADING).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let mut penv = NodeEnv::standalone("pong");
+        penv.domain = domain.clone();
+        let echo = std::thread::spawn(move || {
+            let ctx = Ctx::new(penv).unwrap();
+            let pings = ctx.subscribe(&topics::COMMAND).unwrap();
+            let mut pong = ctx
+                .publish(&topics::HEADING, NodeRole::Orientation)
+                .unwrap();
+            let ws = ctx.waitset().unwrap();
+            let g = ws
+                .attach_deadline(pings.listener(), Duration::from_secs(10))
+                .unwrap();
+            tx.send(()).unwrap();
+            let mut seen = 0u64;
+            run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
+                assert!(!id.has_missed_deadline(&g), "pong stalled after {seen}");
+                while let Some(c) = pings.receive()? {
+                    assert_eq!(c.header.seq, seen, "pings arrive in order, none lost");
+                    seen += 1;
+                    pong.send(Stamp::Derived(&c.header), 0, |h| h.set_theta(c.v_m_s, 0.0))?;
+                }
+                Ok(if seen == N {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                })
+            })
+            .unwrap();
+            seen
+        });
+        rx.recv().unwrap();
+        let ws = ctx.waitset().unwrap();
+        let g = ws
+            .attach_deadline(pongs.listener(), Duration::from_secs(10))
+            .unwrap();
+        let mut answered = 0u64;
+        ping.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.0).unwrap();
+        run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
+            assert!(!id.has_missed_deadline(&g), "ping stalled after {answered}");
+            while let Some(h) = pongs.receive()? {
+                let h: &HeadingEstimate = &h;
+                assert_eq!(h.theta_rad(), answered as f64);
+                answered += 1;
+                if answered < N {
+                    ping.send(Stamp::Source(answered), 0, |c| c.v_m_s = answered as f64)?;
+                }
+            }
+            Ok(if answered == N {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
+        })
+        .unwrap();
+        assert_eq!(echo.join().unwrap(), N);
+        assert_eq!(answered, N);
+        drop(ws);
+        drop((ping, pongs, ctx));
+        domain.remove_all();
+        assert!(domain.shm_files().is_empty());
+    }
+
+    /// An interval ticks while nothing else happens, once per elapsed period (five ticks of a
+    /// 10 ms interval take at least 40 ms: the first is due one period after the start).
+    #[test]
+    fn intervals_tick_once_per_elapsed_period() {
+        let env = NodeEnv::standalone("ticker");
+        let domain = env.domain.clone();
+        let ctx = Ctx::new(env).unwrap();
+        let ws = ctx.waitset().unwrap();
+        let g = ws.attach_interval(Duration::from_millis(10)).unwrap();
+        let mut ticks = 0;
+        let t0 = std::time::Instant::now();
+        let exit = run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
+            assert!(id.has_event_from(&g));
+            ticks += 1;
+            Ok(if ticks == 5 {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
+        })
+        .unwrap();
+        assert_eq!(exit, LoopExit::Stopped);
+        assert_eq!(ticks, 5);
+        assert!(
+            t0.elapsed() >= Duration::from_millis(40),
+            "{:?}",
+            t0.elapsed()
+        );
+        assert!(ws.attach_interval(Duration::ZERO).is_err());
+        drop(ws);
+        drop(ctx);
+        domain.remove_all();
+    }
 
     /// Two nodes in threads, one fresh domain: samples flow with their header, the deadline
     /// watchdog fires when the producer goes quiet, the shutdown event ends the loop.

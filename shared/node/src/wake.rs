@@ -1,0 +1,453 @@
+//! How lodestar's processes wake up: one **wake word** per waiting thread, a futex in shared
+//! memory that every notifier of every input of that thread bumps, and [`Ipc`], the iceoryx2
+//! service type whose events ring it.
+//!
+//! # Why
+//! iceoryx2 0.10's `ipc::Service` event is a Unix datagram socket per listener: a notify is a
+//! `sendto` per listener, a wake-up is an `epoll_wait` in the WaitSet and then a drain of every
+//! woken socket (`recvfrom` until `EAGAIN`). Measured on this kind of machine (issue 6), that is
+//! slower per hop than a plain Unix socket carrying the serialised sample. A futex costs one
+//! `FUTEX_WAKE` on the notifier's side (and none when the consumer is not asleep) and one
+//! `FUTEX_WAIT` on the consumer's.
+//!
+//! # How
+//! [`Ipc`] is `iceoryx2::service::ipc::Service` with one concept swapped: its event is
+//! iceoryx2-cal's own event implementation (the counting bit set of event ids and the
+//! notification state in the listener's shared memory, unchanged) with a trigger of ours:
+//! - A listener, when created, joins the **wake word of its thread in its domain**
+//!   ([`thread_wake`]: a page `/dev/shm/<prefix>wake_<pid>_<n>`, created on first use, removed
+//!   when the thread's last listener and wait set of that domain are dropped). Its shared
+//!   management block records the word's file name.
+//! - A notifier, when it connects to a listener, maps that file; a notify is then
+//!   `pending += 1` and, only if the thread sleeps, `FUTEX_WAKE`.
+//! - The thread waits on the one word for all its inputs ([`crate::waitloop::WaitSet`]) with a
+//!   timeout (the nearest deadline or interval), then checks its listeners without blocking.
+//!
+//! So a process's listeners must be waited on by the thread that created them (every lodestar
+//! process creates its ports and runs its loop in one thread; helper threads only notify).
+//! `Listener::timed_wait` / `blocking_wait` on a single listener return when *any* input of the
+//! thread is notified (or on the timeout); the event ids they report are the listener's own.
+//!
+//! Crashes: a wake word is a file with the run's prefix, so the run's cleanup
+//! ([`crate::Domain::remove_all`]) removes what a killed process left.
+#![allow(unsafe_code)]
+
+use crate::sys::{AtomicsOnly, Mapping, futex_wait, futex_wake};
+use core::fmt::Debug;
+use core::mem::MaybeUninit;
+use core::time::Duration;
+use iceoryx2::prelude::SemanticString;
+use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use iceoryx2_bb_lock_free::mpmc::counting_bit_set::RelocatableCountingBitSet;
+use iceoryx2_cal::dynamic_storage::posix_shared_memory;
+use iceoryx2_cal::event::common::EventImpl;
+use iceoryx2_cal::event::event_state::EventState;
+use iceoryx2_cal::event::trigger::{Configuration, HandlerInterface, State, WaiterInterface};
+use iceoryx2_cal::event::{
+    FileName, ListenerCreateError, ListenerWaitError, NotifierNotifyError, NotifierOpenError, Path,
+};
+use iceoryx2_cal::named_concept::{NamedConceptPathHintRemoveError, NamedConceptRemoveError};
+use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+use iceoryx2_cal::{
+    arc_sync_policy, bag, dynamic_storage, hash, monitoring, reactor, resizable_shared_memory,
+    serialize, shared_memory, static_storage, zero_copy_connection,
+};
+use std::cell::RefCell;
+use std::ptr::NonNull;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, Weak};
+
+/// Where wake words live (as iceoryx2's shared memory).
+const SHM_DIR: &str = "/dev/shm";
+/// The size of a wake word's file (one page).
+const WAKE_FILE_LEN: usize = 4096;
+/// The longest wake word file name recorded in a listener's management block.
+const NAME_CAP: usize = 120;
+
+/// The shared part of a wake word.
+#[repr(C)]
+struct WakeShared {
+    /// Wake-ups not yet taken (the futex word).
+    pending: AtomicU32,
+    /// Threads in (or about to enter) `FUTEX_WAIT` on `pending`.
+    sleepers: AtomicU32,
+}
+
+// SAFETY: `WakeShared` is `#[repr(C)]` and made of two `AtomicU32`.
+unsafe impl AtomicsOnly for WakeShared {}
+
+/// One thread's wake word in one domain (the creator), or a notifier's view of it.
+pub struct Wake {
+    map: Mapping,
+    name: String,
+    owner: bool,
+}
+
+impl Debug for Wake {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Wake")
+            .field("name", &self.name)
+            .field("owner", &self.owner)
+            .finish()
+    }
+}
+
+impl Wake {
+    /// Creates a fresh wake word `<prefix>wake_<pid>_<n>` in `/dev/shm`.
+    pub fn create(prefix: &str) -> std::io::Result<Self> {
+        use std::os::unix::fs::OpenOptionsExt;
+        static NEXT: AtomicU32 = AtomicU32::new(0);
+        loop {
+            let n = NEXT.fetch_add(1, Ordering::Relaxed);
+            let name = format!("{prefix}wake_{}_{n}", std::process::id());
+            if name.len() > NAME_CAP {
+                return Err(std::io::Error::other(format!(
+                    "wake word name {name:?} is longer than {NAME_CAP} bytes"
+                )));
+            }
+            let path = std::path::Path::new(SHM_DIR).join(&name);
+            let file = match std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(&path)
+            {
+                Ok(f) => f,
+                // A crashed process with the same pid left it: take the next number.
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e),
+            };
+            let mapped = file
+                .set_len(WAKE_FILE_LEN as u64)
+                .and_then(|()| Mapping::new(&file, WAKE_FILE_LEN));
+            return match mapped {
+                Ok(map) => Ok(Self {
+                    map,
+                    name,
+                    owner: true,
+                }),
+                Err(e) => {
+                    let _ = std::fs::remove_file(&path);
+                    Err(e)
+                }
+            };
+        }
+    }
+
+    /// Maps the existing wake word `name` (a notifier's side; the file stays when dropped).
+    pub fn open(name: &str) -> std::io::Result<Self> {
+        let path = std::path::Path::new(SHM_DIR).join(name);
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)?;
+        if file.metadata()?.len() < WAKE_FILE_LEN as u64 {
+            return Err(std::io::Error::other(format!(
+                "wake word {name} is not initialised"
+            )));
+        }
+        Ok(Self {
+            map: Mapping::new(&file, WAKE_FILE_LEN)?,
+            name: name.to_string(),
+            owner: false,
+        })
+    }
+
+    /// The file name in `/dev/shm`.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn shared(&self) -> &WakeShared {
+        self.map.as_atomics()
+    }
+
+    /// Wakes the thread: `pending += 1`, and `FUTEX_WAKE` only if it sleeps.
+    pub fn notify(&self) -> std::io::Result<()> {
+        let s = self.shared();
+        s.pending.fetch_add(1, Ordering::SeqCst);
+        // Dekker with `wait`: either this load sees the sleeper, or the sleeper's FUTEX_WAIT
+        // sees `pending` changed and does not sleep.
+        if s.sleepers.load(Ordering::SeqCst) > 0 {
+            futex_wake(&s.pending)?;
+        }
+        Ok(())
+    }
+
+    /// Takes the pending wake-ups; returns whether there was any.
+    pub fn take(&self) -> bool {
+        self.shared().pending.swap(0, Ordering::SeqCst) > 0
+    }
+
+    /// Blocks until a wake-up is pending, `timeout` passed (`None`: no timeout) or a signal
+    /// arrived; does not take the wake-up. Spurious returns are possible: re-check.
+    pub fn wait(&self, timeout: Option<Duration>) -> std::io::Result<()> {
+        let s = self.shared();
+        s.sleepers.fetch_add(1, Ordering::SeqCst);
+        let r = if s.pending.load(Ordering::SeqCst) == 0 {
+            futex_wait(&s.pending, 0, timeout)
+        } else {
+            Ok(())
+        };
+        s.sleepers.fetch_sub(1, Ordering::SeqCst);
+        r
+    }
+
+    /// The futex word (for the termination handler's wake-up).
+    pub(crate) fn word(&self) -> &AtomicU32 {
+        &self.shared().pending
+    }
+}
+
+impl Drop for Wake {
+    fn drop(&mut self) {
+        if self.owner {
+            let _ = std::fs::remove_file(std::path::Path::new(SHM_DIR).join(&self.name));
+        }
+    }
+}
+
+thread_local! {
+    /// This thread's wake words, by domain prefix (weak: listeners and wait sets own them).
+    static THREAD_WAKES: RefCell<Vec<(String, Weak<Wake>)>> = const { RefCell::new(Vec::new()) };
+}
+
+/// The wake word of the calling thread in the domain with `prefix`: the one its live listeners
+/// and wait sets share, or a new one.
+pub fn thread_wake(prefix: &str) -> std::io::Result<Arc<Wake>> {
+    THREAD_WAKES.with(|cell| {
+        let mut wakes = cell.borrow_mut();
+        wakes.retain(|(_, w)| w.strong_count() > 0);
+        if let Some(w) = wakes
+            .iter()
+            .find(|(p, _)| p == prefix)
+            .and_then(|(_, w)| w.upgrade())
+        {
+            return Ok(w);
+        }
+        let w = Arc::new(Wake::create(prefix)?);
+        wakes.push((prefix.to_string(), Arc::downgrade(&w)));
+        Ok(w)
+    })
+}
+
+/// The trigger's part of a listener's shared management block: the file name of the wake word
+/// the listener joined.
+#[derive(Debug)]
+#[repr(C)]
+pub struct WakeMgmt {
+    len: u32,
+    name: [u8; NAME_CAP],
+}
+
+// SAFETY: `#[repr(C)]` plain bytes and an integer: no pointers or process-local handles.
+unsafe impl ZeroCopySend for WakeMgmt {}
+
+impl WakeMgmt {
+    fn name(&self) -> Option<&str> {
+        let len = (self.len as usize).min(NAME_CAP);
+        std::str::from_utf8(&self.name[..len]).ok()
+    }
+}
+
+/// The notifier's connection to one listener: that listener's wake word, mapped.
+#[derive(Debug)]
+pub struct WakeHandle {
+    wake: Wake,
+}
+
+/// The listener's side: the wake word it joined.
+#[derive(Debug)]
+pub struct WakeWaiter {
+    wake: Arc<Wake>,
+}
+
+impl Abandonable for WakeHandle {
+    unsafe fn abandon_in_place(_this: NonNull<Self>) {}
+}
+
+impl Abandonable for WakeWaiter {
+    unsafe fn abandon_in_place(_this: NonNull<Self>) {}
+}
+
+type Storage<E> = posix_shared_memory::Storage<State<E, WakeMgmt>>;
+
+impl<E: EventState> HandlerInterface<E, WakeMgmt, Storage<E>> for WakeHandle {
+    fn open(
+        _name: &FileName,
+        _config: &Configuration,
+        mgmt: &WakeMgmt,
+    ) -> Result<Self, NotifierOpenError> {
+        let name = mgmt.name().ok_or(NotifierOpenError::InternalFailure)?;
+        match Wake::open(name) {
+            Ok(wake) => Ok(Self { wake }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                Err(NotifierOpenError::DoesNotExist)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+                Err(NotifierOpenError::InsufficientPermissions)
+            }
+            Err(_) => Err(NotifierOpenError::InternalFailure),
+        }
+    }
+
+    fn notify(&self) -> Result<(), NotifierNotifyError> {
+        self.wake
+            .notify()
+            .map_err(|_| NotifierNotifyError::InternalFailure)
+    }
+}
+
+fn wait_result(r: std::io::Result<()>) -> Result<(), ListenerWaitError> {
+    r.map_err(|_| ListenerWaitError::InternalFailure)
+}
+
+impl<E: EventState> WaiterInterface<E, WakeMgmt, Storage<E>> for WakeWaiter {
+    const IS_FILE_DESCRIPTOR_BASED: bool = false;
+
+    unsafe fn remove(
+        _name: &FileName,
+        _config: &Configuration,
+    ) -> Result<bool, NamedConceptRemoveError> {
+        // Nothing of the trigger is named after the listener; the wake word belongs to its
+        // thread (and to the run's cleanup when the process died).
+        Ok(true)
+    }
+
+    fn remove_path_hint(_value: &Path) -> Result<(), NamedConceptPathHintRemoveError> {
+        Ok(())
+    }
+
+    fn create(
+        _name: &FileName,
+        config: &Configuration,
+        mgmt: &mut MaybeUninit<WakeMgmt>,
+    ) -> Result<Self, ListenerCreateError> {
+        let prefix = std::str::from_utf8(config.prefix.as_bytes())
+            .map_err(|_| ListenerCreateError::InternalFailure)?;
+        let wake = thread_wake(prefix).map_err(|e| match e.kind() {
+            std::io::ErrorKind::PermissionDenied => ListenerCreateError::InsufficientPermissions,
+            _ => ListenerCreateError::InternalFailure,
+        })?;
+        let mut block = WakeMgmt {
+            len: wake.name().len() as u32,
+            name: [0; NAME_CAP],
+        };
+        block.name[..wake.name().len()].copy_from_slice(wake.name().as_bytes());
+        mgmt.write(block);
+        Ok(Self { wake })
+    }
+
+    fn try_wait(&self) -> Result<(), ListenerWaitError> {
+        // The wake word is the thread's, not this listener's: leave it to the thread's loop.
+        Ok(())
+    }
+
+    fn timed_wait(&self, timeout: Duration) -> Result<(), ListenerWaitError> {
+        wait_result(self.wake.wait(Some(timeout)))?;
+        self.wake.take();
+        Ok(())
+    }
+
+    fn blocking_wait(&self) -> Result<(), ListenerWaitError> {
+        wait_result(self.wake.wait(None))?;
+        self.wake.take();
+        Ok(())
+    }
+
+    fn empty_buffer(&self) -> Result<(), ListenerWaitError> {
+        Ok(())
+    }
+}
+
+/// The event concept of [`Ipc`]: iceoryx2-cal's event with the wake word trigger.
+pub type WakeEvent = EventImpl<
+    RelocatableCountingBitSet,
+    WakeMgmt,
+    Storage<RelocatableCountingBitSet>,
+    WakeHandle,
+    WakeWaiter,
+>;
+
+/// lodestar's iceoryx2 service type: `iceoryx2::service::ipc::Service` in every concept but the
+/// event, which is [`WakeEvent`] (see the module docs). Every lodestar process of a run must use
+/// it (the launcher, the services, the tests' probes): a service is opened with one type.
+#[derive(Debug, Clone)]
+pub struct Ipc {}
+
+impl iceoryx2::service::Service for Ipc {
+    type StaticStorage = static_storage::recommended::Ipc;
+    type ConfigSerializer = serialize::recommended::Recommended;
+    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::PersistentIpc<T>;
+    type Bag = bag::recommended::Recommended;
+    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<T>;
+    type ServiceNameHasher = hash::recommended::Recommended;
+    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+    type Connection = zero_copy_connection::recommended::Ipc;
+    type Event = WakeEvent;
+    type Monitoring = monitoring::recommended::Ipc;
+    type Reactor = reactor::recommended::Ipc;
+    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+        arc_sync_policy::single_threaded::SingleThreaded<T>;
+    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+        dynamic_storage::recommended::Ipc<KeyType>;
+    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+}
+
+impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_notify_from_another_mapping_wakes_the_waiter_and_the_file_goes_with_its_owner() {
+        let prefix = format!("lodestar_waketest_{}_", std::process::id());
+        let owner = Wake::create(&prefix).unwrap();
+        let path = std::path::Path::new(SHM_DIR).join(owner.name());
+        assert!(path.exists());
+        let remote = Wake::open(owner.name()).unwrap();
+        assert!(!owner.take());
+        let t = std::thread::spawn(move || {
+            remote.notify().unwrap();
+            remote
+        });
+        // Blocks until the notify (no timeout): a lost wake-up would hang the test.
+        while !owner.take() {
+            owner.wait(None).unwrap();
+        }
+        let remote = t.join().unwrap();
+        // A timed wait with nothing pending returns (timeout), without a wake-up to take.
+        owner.wait(Some(Duration::from_millis(5))).unwrap();
+        assert!(!owner.take());
+        drop(remote);
+        assert!(path.exists(), "a notifier's view does not remove the file");
+        drop(owner);
+        assert!(!path.exists());
+    }
+
+    #[test]
+    fn a_thread_shares_one_wake_per_domain_while_it_is_held() {
+        let a = format!("lodestar_waketest_{}_a_", std::process::id());
+        let b = format!("lodestar_waketest_{}_b_", std::process::id());
+        let w1 = thread_wake(&a).unwrap();
+        let w2 = thread_wake(&a).unwrap();
+        let w3 = thread_wake(&b).unwrap();
+        assert_eq!(w1.name(), w2.name());
+        assert_ne!(w1.name(), w3.name());
+        let other = std::thread::spawn(move || thread_wake(&a).unwrap().name().to_string())
+            .join()
+            .unwrap();
+        assert_ne!(other, w1.name(), "another thread has its own");
+        let name = w1.name().to_string();
+        drop((w1, w2, w3));
+        assert!(!std::path::Path::new(SHM_DIR).join(name).exists());
+    }
+}
