@@ -1,6 +1,6 @@
-//! `lodestar bench [--rate HZ] [--duration S] [--beams N] [--pin same|split|none] [--json]`:
-//! latency of the real process graph, side by side with the conventional transport and the
-//! floor (issue 6).
+//! `lodestar bench [--rate HZ] [--duration S] [--rounds N] [--beams N] [--pin same|split|none]
+//! [--subscribers 1|3] [--graph-only] [--json] [--out DIR]`: latency of the real process graph,
+//! side by side with the conventional transport and the floor (issue 6).
 //!
 //! # Method
 //! - **The graph** (generated, `bench.toml` in a scratch directory): `scan` in `mode = "bench"`
@@ -8,25 +8,42 @@
 //!   to absolute deadlines in the source only) → `landmarks` → `orientation` → `controller` →
 //!   `motor-bridge`, plus the `supervisor` (it plans once the landmark is seen, so the
 //!   controller commands). The processes are the real services, started by `lodestar launch`
-//!   (`--timeout` = the bench duration) in a domain of their own, pinned per `--pin` through
-//!   the graph's `cpus`.
+//!   (`--timeout` = the round's measured time + 3 s for the start-up) in a domain of their own,
+//!   pinned per `--pin` through the graph's `cpus`.
 //! - **Stamps.** Every sample carries its per-hop stamps; the motor bridge keeps those of each
 //!   command that derives from a scan plus its receipt stamp (preallocated, `record_path`) and
 //!   writes them at the end; the source writes the stamps it sent. End to end = receipt − scan
 //!   published; per hop = publish stamp *k* → *k + 1* (the last: → receipt at the bridge).
-//!   The first 20 commands (and everything before the plan) are warm-up.
+//!   The first 20 commands of every launch (and everything before the plan) are warm-up; the
+//!   commands whose scan was published within the round's measured time after the warm-up
+//!   are measured (the rest of the launch, up to the stop, is not).
 //! - **Drops** = scans sent between the first and the last measured command's scan that no
 //!   command came back for (latest-value QoS drops the oldest when a consumer lags).
 //! - **CPU** per process = user + system time (`/proc/PID/stat`) just before the stop.
 //! - **Side by side**: `lodestar_bench::run_chain` with `uds-bincode` (same 4 hops, beams,
-//!   placement, rate), and the futex floor at the same rate and placement; ratios per
-//!   percentile.
+//!   placement, rate; its own 20 warm-up samples per run), and the futex floor at the same rate
+//!   and placement (20 warm-up round trips per run); ratios per percentile.
+//! - **Rounds** (`--rounds N`, default 3): the machine's speed drifts (2× within a minute on a
+//!   shared VM), so the three measurements are interleaved — graph, UDS, floor, graph, UDS,
+//!   floor, … — N times, each round measuring `--duration / N` s (the graph is launched anew
+//!   every round, the chain and the floor spawn their processes anew). One line per round
+//!   goes to stderr (its p50s, lodestar/UDS p50 and the load). The table, `bench.svg` and the
+//!   JSON come from the merged rounds: the hdrhistograms of every round added (end to end, per
+//!   hop, fan-out, floor), samples, drops and sent scans summed, CPU time summed per process
+//!   and divided by the summed wall time, the achieved rate over the summed measured spans.
+//!   `--json` keeps issue 6's shape (`runs` = [merged graph, merged UDS], `floor_one_way_ns`
+//!   merged), each run with `"rounds": N`, plus `"round_ratios_p50"`: lodestar p50 / UDS p50
+//!   per round (`null` where the UDS p50 is 0; empty with `--graph-only`).
+//! - **`--out DIR`**: `bench.svg` (merged data) in DIR; every round's graph, recordings, CPU
+//!   figures and launcher log in `DIR/round-K/` (K = 1..=N).
 
 use anyhow::{Context, bail};
 use clap::Args;
 use hdrhistogram::Histogram;
 use lodestar_bench::report::{Machine, Summary, new_histogram};
-use lodestar_bench::{ChainConfig, FloorConfig, HopStats, Mechanism, Pin, Rate, Transport};
+use lodestar_bench::{
+    ChainConfig, ChainResult, FloorConfig, FloorResult, HopStats, Mechanism, Pin, Rate, Transport,
+};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
@@ -38,9 +55,13 @@ pub struct BenchArgs {
     /// Scan rate: Hz, or `saturation`.
     #[arg(long, default_value = "1000")]
     pub rate: String,
-    /// Seconds of measured traffic per run.
+    /// Seconds of measured traffic per transport, in total over the rounds.
     #[arg(long, default_value_t = 5.0)]
     pub duration: f64,
+    /// Interleaved rounds (graph, UDS, floor, graph, …; at least 1), each measuring
+    /// `duration / rounds` s; the results merge every round's histograms.
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
     /// Beams per scan (1..=2048).
     #[arg(long, default_value_t = 1024)]
     pub beams: usize,
@@ -48,25 +69,27 @@ pub struct BenchArgs {
     /// `split` (consecutive processes on different CPUs), `none` (the scheduler decides).
     #[arg(long, default_value = "same")]
     pub pin: String,
-    /// Print the result as one JSON object (issue 6 §4) on the last line of stdout.
+    /// Print the result as one JSON object (issue 6 §4, plus `rounds` per run and
+    /// `round_ratios_p50`) on the last line of stdout.
     #[arg(long)]
     pub json: bool,
     /// Subscribers of the scan: 1 (the detector) or 3 (plus a recorder and a viewer).
     #[arg(long, default_value_t = 1)]
     pub subscribers: usize,
-    /// Skip the UDS + bincode chain and the floor (the graph only).
+    /// Skip the UDS + bincode chain and the floor (graph rounds only).
     #[arg(long)]
     pub graph_only: bool,
     /// Where the process binaries are (default: beside `lodestar`).
     #[arg(long, value_name = "DIR")]
     pub bin_dir: Option<PathBuf>,
-    /// Write `bench.svg` (the end-to-end latency distributions) here, and keep the run's graph,
-    /// recordings and launcher log in it (otherwise a temporary directory, removed).
+    /// Write `bench.svg` (the merged end-to-end latency distributions) here, and keep every
+    /// round's graph, recordings and launcher log in `DIR/round-K/` (otherwise a temporary
+    /// directory, removed).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
 
-/// Warm-up commands left out of the statistics.
+/// Warm-up commands left out of the statistics (per launch of the graph).
 const WARMUP: usize = 20;
 
 /// The graph's stages, in hop order.
@@ -91,6 +114,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Ok(super::args::usage_error("--duration must be > 0"));
     }
+    if a.rounds == 0 {
+        return Ok(super::args::usage_error("--rounds must be at least 1"));
+    }
     if a.subscribers != 1 && a.subscribers != 3 {
         return Ok(super::args::usage_error("--subscribers must be 1 or 3"));
     }
@@ -111,22 +137,23 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         ),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("create {}", dir.display()))?;
-    let graph = run_graph(
-        &exe,
-        &bin_dir,
-        &dir,
-        Shape {
-            rate,
-            beams: a.beams,
-            subscribers: a.subscribers,
-            pin,
-        },
-        a.duration,
-    );
-    let mut runs = Vec::new();
-    let mut floor = Summary::default();
-    let graph = match graph {
-        Ok(g) => g,
+    let shape = Shape {
+        rate,
+        beams: a.beams,
+        subscribers: a.subscribers,
+        pin,
+    };
+    let plan = Plan {
+        exe,
+        bin_dir,
+        dir: dir.clone(),
+        shape,
+        rounds: a.rounds,
+        duration_s: a.duration,
+        graph_only: a.graph_only,
+    };
+    let merged = match run_rounds(&plan) {
+        Ok(m) => m,
         Err(e) => {
             if scratch {
                 eprintln!("lodestar bench: scratch kept in {}", dir.display());
@@ -134,73 +161,395 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             return Err(e);
         }
     };
-    let mut uds = None;
-    if !a.graph_only {
-        let helper = bin_dir.join("lodestar-bench");
-        let cfg = ChainConfig {
-            transport: Transport::UdsBincode,
-            hops: 4,
-            beams: a.beams,
-            subscribers: a.subscribers,
-            rate,
-            duration: Duration::from_secs_f64(a.duration),
-            pin,
-            helper: Some(helper.clone()),
-            ..ChainConfig::default()
-        };
-        let u = lodestar_bench::run_chain(&cfg).context("uds-bincode chain")?;
-        let f = lodestar_bench::run_floor(&FloorConfig {
-            mechanism: Mechanism::Futex,
-            pin,
-            rate,
-            // As many round trips as the run has samples (a paced floor takes 1/rate each).
-            round_trips: match rate {
-                Rate::Hz(h) => ((h * a.duration) as u64).clamp(200, 20_000),
-                Rate::Saturation => 20_000,
-            },
-            warmup: 20,
-            helper: Some(helper),
-        })
-        .context("floor")?;
-        floor = f.one_way_ns;
-        uds = Some(u);
-    }
+    let Merged {
+        graph,
+        uds,
+        floor,
+        round_ratios,
+    } = merged;
     print_table(&graph, uds.as_ref(), floor, a.graph_only);
     if !scratch {
-        let shape = Shape {
-            rate,
-            beams: a.beams,
-            subscribers: a.subscribers,
-            pin,
-        };
         let svg = plot(&graph, uds.as_ref(), shape)?;
         let path = lodestar_experiments::plot::write_svg(&dir, "bench.svg", &svg)?;
         eprintln!("lodestar bench: wrote {}", path.display());
     }
-    runs.push(graph.json.clone());
+    let mut runs = vec![graph.json(shape)];
     if let Some(u) = &uds {
-        runs.push(serde_json::to_value(u)?);
+        let mut v = serde_json::to_value(u)?;
+        v["rounds"] = json!(graph.rounds);
+        runs.push(v);
     }
     if scratch {
         let _ = std::fs::remove_dir_all(&dir);
     }
     if a.json {
-        let doc = json!({"runs": runs, "floor_one_way_ns": floor, "machine": Machine::now()});
+        let doc = json!({
+            "runs": runs, "floor_one_way_ns": floor, "machine": Machine::now(),
+            "round_ratios_p50": round_ratios,
+        });
         println!("{doc}");
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// The measured graph run.
+/// What `run_rounds` runs.
+struct Plan {
+    exe: PathBuf,
+    bin_dir: PathBuf,
+    /// The rounds' folders go in here (`round-K`).
+    dir: PathBuf,
+    shape: Shape,
+    rounds: usize,
+    /// Measured seconds per transport, over all rounds.
+    duration_s: f64,
+    graph_only: bool,
+}
+
+/// The merged result of every round.
+struct Merged {
+    graph: GraphRun,
+    uds: Option<ChainResult>,
+    floor: Summary,
+    /// lodestar p50 / UDS p50 per round (`None` where the UDS p50 is 0).
+    round_ratios: Vec<Option<f64>>,
+}
+
+/// Runs the rounds (graph, UDS chain, floor; interleaved) and merges them.
+fn run_rounds(p: &Plan) -> anyhow::Result<Merged> {
+    let n = p.rounds;
+    let round_s = p.duration_s / n as f64;
+    let rate = p.shape.rate;
+    let helper = p.bin_dir.join("lodestar-bench");
+    let chain_cfg = ChainConfig {
+        transport: Transport::UdsBincode,
+        hops: 4,
+        beams: p.shape.beams,
+        subscribers: p.shape.subscribers,
+        rate,
+        duration: Duration::from_secs_f64(round_s),
+        // The chain's default number at saturation, in total over the rounds.
+        saturation_samples: ChainConfig::default().saturation_samples.div_ceil(n as u64),
+        pin: p.shape.pin,
+        helper: Some(helper.clone()),
+        ..ChainConfig::default()
+    };
+    let floor_cfg = FloorConfig {
+        mechanism: Mechanism::Futex,
+        pin: p.shape.pin,
+        rate,
+        // As many round trips as the run has samples (a paced floor takes 1/rate each),
+        // shared out over the rounds.
+        round_trips: match rate {
+            Rate::Hz(h) => ((h * p.duration_s) as u64).clamp(200, 20_000),
+            Rate::Saturation => 20_000,
+        }
+        .div_ceil(n as u64),
+        warmup: 20,
+        helper: Some(helper),
+    };
+    let (mut graphs, mut chains, mut floors) = (Vec::new(), Vec::new(), Vec::new());
+    let mut round_ratios = Vec::new();
+    for k in 1..=n {
+        let dir = p.dir.join(format!("round-{k}"));
+        std::fs::create_dir_all(&dir).with_context(|| format!("create {}", dir.display()))?;
+        let g = run_graph(&p.exe, &p.bin_dir, &dir, p.shape, round_s)
+            .with_context(|| format!("round {k}/{n}: graph"))?;
+        let g_p50 = Summary::of(&g.e2e).p50;
+        if p.graph_only {
+            eprintln!(
+                "round {k}/{n}: lodestar p50 {} µs, load {:.2}",
+                us(g_p50),
+                lodestar_bench::report::loadavg()[0]
+            );
+            graphs.push(g);
+            continue;
+        }
+        let u = lodestar_bench::run_chain(&chain_cfg)
+            .with_context(|| format!("round {k}/{n}: uds-bincode chain"))?;
+        let f = lodestar_bench::run_floor(&floor_cfg)
+            .with_context(|| format!("round {k}/{n}: floor"))?;
+        let r = (u.e2e_ns.p50 > 0).then(|| g_p50 as f64 / u.e2e_ns.p50 as f64);
+        eprintln!(
+            "round {k}/{n}: lodestar p50 {} µs, uds p50 {} µs, lodestar/uds {}, floor p50 {} µs, \
+             load {:.2}",
+            us(g_p50),
+            us(u.e2e_ns.p50),
+            ratio(g_p50, u.e2e_ns.p50),
+            us(f.one_way_ns.p50),
+            lodestar_bench::report::loadavg()[0]
+        );
+        round_ratios.push(r);
+        graphs.push(g);
+        chains.push(u);
+        floors.push(f);
+    }
+    let graph = merge_graph(&graphs)?;
+    let (uds, floor) = if p.graph_only {
+        (None, Summary::default())
+    } else {
+        (Some(merge_chain(chains)?), merge_floor(&floors)?)
+    };
+    Ok(Merged {
+        graph,
+        uds,
+        floor,
+        round_ratios,
+    })
+}
+
+/// CPU time of one launch of the graph (the launcher's `--stats-out`), or of merged launches.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct CpuStats {
+    /// Go → just before the stop, seconds (summed over merged launches).
+    wall_s: f64,
+    /// User + system time per process, ns, in the launcher's order.
+    procs: Vec<(String, u64)>,
+}
+
+impl CpuStats {
+    /// From the launcher's `{"wall_s": s, "cpu": [{"name", "cpu_ns", "cores"}, …]}`.
+    fn parse(v: &Value) -> Option<Self> {
+        let procs = v["cpu"]
+            .as_array()?
+            .iter()
+            .map(|p| {
+                (
+                    p["name"].as_str().unwrap_or("?").to_string(),
+                    p["cpu_ns"].as_u64().unwrap_or(0),
+                )
+            })
+            .collect();
+        Some(Self {
+            wall_s: v["wall_s"].as_f64().unwrap_or(0.0),
+            procs,
+        })
+    }
+
+    /// Adds `other`'s wall time and, per process name, its CPU time.
+    fn add(&mut self, other: &CpuStats) {
+        self.wall_s += other.wall_s;
+        for (name, ns) in &other.procs {
+            match self.procs.iter_mut().find(|(n, _)| n == name) {
+                Some((_, t)) => *t += ns,
+                None => self.procs.push((name.clone(), *ns)),
+            }
+        }
+    }
+
+    /// Cores used by each process: CPU time over the wall time.
+    fn cores(&self) -> Vec<(&str, f64)> {
+        self.procs
+            .iter()
+            .map(|(name, ns)| {
+                let cores = if self.wall_s > 0.0 {
+                    *ns as f64 * 1e-9 / self.wall_s
+                } else {
+                    0.0
+                };
+                (name.as_str(), cores)
+            })
+            .collect()
+    }
+
+    /// The launcher's per-process entries (`name`, `cpu_ns`, `cores`).
+    fn json(&self) -> Value {
+        self.procs
+            .iter()
+            .zip(self.cores())
+            .map(|((name, ns), (_, cores))| json!({"name": name, "cpu_ns": ns, "cores": cores}))
+            .collect()
+    }
+}
+
+/// One launch of the graph, measured (histograms kept, for merging).
+struct GraphRound {
+    e2e: Histogram<u64>,
+    hops: Vec<HopStats>,
+    /// Scan published → received at each extra subscriber.
+    fanout: Vec<HopStats>,
+    samples: u64,
+    /// Over the main chain and every extra subscriber.
+    dropped: u64,
+    /// Scans the source sent (the whole launch).
+    sent: u64,
+    /// First → last measured command's scan stamp, ns.
+    span_ns: u64,
+    cpu: Option<CpuStats>,
+    /// When the launch ended.
+    loadavg: [f64; 3],
+}
+
+/// The measured graph, merged over its rounds.
 struct GraphRun {
     e2e_hist: Histogram<u64>,
     e2e: Summary,
     hops: Vec<HopStats>,
+    fanout: Vec<HopStats>,
     samples: u64,
     dropped: u64,
+    sent: u64,
     achieved_hz: f64,
-    cpu: Value,
-    json: Value,
+    cpu: Option<CpuStats>,
+    rounds: usize,
+    /// When the last launch ended.
+    loadavg: [f64; 3],
+}
+
+impl GraphRun {
+    /// One entry of `runs` (issue 6 §4's keys plus extras).
+    fn json(&self, shape: Shape) -> Value {
+        let Shape {
+            rate,
+            beams,
+            subscribers,
+            pin,
+        } = shape;
+        json!({
+            "transport": "iceoryx2", "variant": "lodestar-graph", "rate_hz": rate.hz().unwrap_or(0.0),
+            "beams": beams, "subscribers": subscribers, "pin": pin.label(), "hops": self.hops.len(),
+            "samples": self.samples, "dropped": self.dropped, "sent": self.sent,
+            "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e, "per_hop_ns": self.hops,
+            "fanout_ns": self.fanout, "cpu": self.cpu.as_ref().map(CpuStats::json),
+            "loadavg": self.loadavg, "rounds": self.rounds,
+        })
+    }
+}
+
+/// Samples per second over measured spans: `intervals` sample gaps in `span_ns` ns.
+fn rate_over(intervals: u64, span_ns: u64) -> f64 {
+    if span_ns > 0 {
+        intervals as f64 / (span_ns as f64 * 1e-9)
+    } else {
+        0.0
+    }
+}
+
+/// Hop statistics merged over rounds: the histograms of hop *k* of every round added, the
+/// percentiles recomputed. The rounds must have the same hops.
+fn merge_hops<'a>(
+    mut rounds: impl Iterator<Item = &'a [HopStats]>,
+) -> anyhow::Result<Vec<HopStats>> {
+    let Some(first) = rounds.next() else {
+        return Ok(Vec::new());
+    };
+    let mut acc: Vec<(&str, &str, Histogram<u64>)> = first
+        .iter()
+        .map(|h| (h.from.as_str(), h.to.as_str(), h.histogram.clone()))
+        .collect();
+    for r in rounds {
+        if r.len() != acc.len() {
+            bail!("rounds differ: {} hops against {}", r.len(), acc.len());
+        }
+        for ((from, to, h), s) in acc.iter_mut().zip(r) {
+            if (s.from.as_str(), s.to.as_str()) != (*from, *to) {
+                bail!(
+                    "rounds differ: hop {} → {} against {from} → {to}",
+                    s.from,
+                    s.to
+                );
+            }
+            h.add(&s.histogram)?;
+        }
+    }
+    Ok(acc
+        .into_iter()
+        .map(|(from, to, h)| HopStats::new(from, to, h))
+        .collect())
+}
+
+/// The graph's rounds merged (histograms added, counts and CPU time summed).
+fn merge_graph(rounds: &[GraphRound]) -> anyhow::Result<GraphRun> {
+    let Some(last) = rounds.last() else {
+        bail!("no graph rounds");
+    };
+    let mut e2e = new_histogram();
+    let mut cpu: Option<CpuStats> = None;
+    let (mut samples, mut dropped, mut sent, mut intervals, mut span_ns) = (0, 0, 0, 0, 0);
+    for r in rounds {
+        e2e.add(&r.e2e)?;
+        samples += r.samples;
+        dropped += r.dropped;
+        sent += r.sent;
+        intervals += r.samples.saturating_sub(1);
+        span_ns += r.span_ns;
+        if let Some(c) = &r.cpu {
+            cpu.get_or_insert_with(CpuStats::default).add(c);
+        }
+    }
+    Ok(GraphRun {
+        e2e: Summary::of(&e2e),
+        e2e_hist: e2e,
+        hops: merge_hops(rounds.iter().map(|r| r.hops.as_slice()))?,
+        fanout: merge_hops(rounds.iter().map(|r| r.fanout.as_slice()))?,
+        samples,
+        dropped,
+        sent,
+        achieved_hz: rate_over(intervals, span_ns),
+        cpu,
+        rounds: rounds.len(),
+        loadavg: last.loadavg,
+    })
+}
+
+/// The UDS chain's rounds merged into one [`ChainResult`] of the same shape: histograms added
+/// (end to end, per hop, fan-out), counts, CPU and wall time summed (cores = CPU time over the
+/// summed wall time), the achieved rate over the summed measured spans, the flags and-ed; the
+/// load and the prefix are the last round's.
+fn merge_chain(rounds: Vec<ChainResult>) -> anyhow::Result<ChainResult> {
+    let per_hop = merge_hops(rounds.iter().map(|r| r.per_hop_ns.as_slice()))?;
+    let fanout = merge_hops(rounds.iter().map(|r| r.fanout_ns.as_slice()))?;
+    // Each round's achieved rate is (samples − 1) / its span: recover the spans.
+    let (mut intervals, mut span_s) = (0u64, 0f64);
+    for r in &rounds {
+        let gaps = r.samples.saturating_sub(1);
+        if r.achieved_rate_hz > 0.0 {
+            intervals += gaps;
+            span_s += gaps as f64 / r.achieved_rate_hz;
+        }
+    }
+    let mut it = rounds.into_iter();
+    let Some(mut m) = it.next() else {
+        bail!("no UDS rounds");
+    };
+    for r in it {
+        m.samples += r.samples;
+        m.dropped += r.dropped;
+        m.sent += r.sent;
+        m.e2e_histogram.add(&r.e2e_histogram)?;
+        for p in r.cpu {
+            match m.cpu.iter_mut().find(|q| q.name == p.name) {
+                Some(q) => q.cpu_ns += p.cpu_ns,
+                None => m.cpu.push(p),
+            }
+        }
+        m.in_order &= r.in_order;
+        m.stamps_monotonic &= r.stamps_monotonic;
+        m.lost_wakeups += r.lost_wakeups;
+        m.wall_s += r.wall_s;
+        m.loadavg = r.loadavg;
+        m.prefix = r.prefix;
+    }
+    for p in &mut m.cpu {
+        p.cores = p.cpu_ns as f64 / m.wall_s.max(1e-9) / 1e9;
+    }
+    m.e2e_ns = Summary::of(&m.e2e_histogram);
+    m.per_hop_ns = per_hop;
+    m.fanout_ns = fanout;
+    m.achieved_rate_hz = if span_s > 0.0 {
+        intervals as f64 / span_s
+    } else {
+        0.0
+    };
+    Ok(m)
+}
+
+/// The floor's one-way latency over every round (histograms added).
+fn merge_floor(rounds: &[FloorResult]) -> anyhow::Result<Summary> {
+    let mut h = new_histogram();
+    for r in rounds {
+        h.add(&r.histogram)?;
+    }
+    Ok(Summary::of(&h))
 }
 
 /// What one run measures.
@@ -335,20 +684,15 @@ record_capacity = {capacity}
     base + &extra
 }
 
+/// Launches the graph once (in `dir`) and measures `duration_s` seconds of its traffic.
 fn run_graph(
     exe: &Path,
     bin_dir: &Path,
     dir: &Path,
     shape: Shape,
     duration_s: f64,
-) -> anyhow::Result<GraphRun> {
-    let Shape {
-        rate,
-        beams,
-        subscribers,
-        pin,
-    } = shape;
-    let hz = rate.hz().unwrap_or(0.0);
+) -> anyhow::Result<GraphRound> {
+    let hz = shape.rate.hz().unwrap_or(0.0);
     // Saturation: the source never sleeps; keep the recordings bounded.
     let capacity = if hz > 0.0 {
         (hz * (duration_s + 15.0)) as usize + 1000
@@ -385,7 +729,7 @@ fn run_graph(
     };
     let scan = read(&dir.join("scan.json"))?;
     let motor = read(&dir.join("motor.json"))?;
-    let cpu = read(&stats).unwrap_or(Value::Null);
+    let cpu = read(&stats).ok().as_ref().and_then(CpuStats::parse);
     let records: Vec<Vec<u64>> = serde_json::from_value(motor["records"].clone())?;
     let sent: Vec<u64> = serde_json::from_value(scan["source_stamps_ns"].clone())?;
     if records.len() <= WARMUP + 1 {
@@ -395,7 +739,41 @@ fn run_graph(
             log.display()
         );
     }
-    let measured = &records[WARMUP..];
+    let mut extra = Vec::new();
+    for id in EXTRA.iter().take(shape.subscribers.saturating_sub(1)) {
+        let rec = read(&dir.join(format!("{id}.json")))?;
+        let pairs: Vec<[u64; 2]> = serde_json::from_value(rec["records"].clone())?;
+        extra.push((*id, pairs));
+    }
+    let window_ns = (duration_s * 1e9) as u64;
+    let mut round = measure(&records, &sent, &extra, window_ns)?;
+    round.sent = scan["sent"].as_u64().unwrap_or(sent.len() as u64);
+    round.cpu = cpu;
+    round.loadavg = lodestar_bench::report::loadavg();
+    Ok(round)
+}
+
+/// Measures one launch from its recordings: `records` = the motor bridge's `[receipt, publish
+/// stamps…]` per command, `sent` = the source's publish stamps, `extra` = each extra
+/// subscriber's `[published, received]` pairs. The first [`WARMUP`] commands are left out,
+/// then the commands whose scan was published within `window_ns` of the first measured one
+/// are measured. `sent`, `cpu` and `loadavg` of the result are left for the caller.
+fn measure(
+    records: &[Vec<u64>],
+    sent: &[u64],
+    extra: &[(&str, Vec<[u64; 2]>)],
+    window_ns: u64,
+) -> anyhow::Result<GraphRound> {
+    let after = records.get(WARMUP..).unwrap_or_default();
+    let Some(start) = after.first().and_then(|r| r.get(1)).copied() else {
+        bail!("no measured command after the {WARMUP} of the warm-up");
+    };
+    let end = start.saturating_add(window_ns);
+    let n = after
+        .iter()
+        .take_while(|r| r.get(1).is_some_and(|&s| s <= end))
+        .count();
+    let measured = &after[..n];
     let hops = measured[0].len() - 1;
     let mut e2e = new_histogram();
     let mut per: Vec<Histogram<u64>> = (0..hops).map(|_| new_histogram()).collect();
@@ -407,32 +785,29 @@ fn run_graph(
             let _ = per[k].record(next.saturating_sub(stamps[k]));
         }
     }
-    let (first, last) = (measured[0][1], measured[measured.len() - 1][1]);
+    let (first, last) = (start, measured[measured.len() - 1][1]);
     let expected = sent.iter().filter(|&&s| s >= first && s <= last).count() as u64;
     let samples = measured.len() as u64;
-    let dropped = expected.saturating_sub(samples);
-    let span_s = (last - first) as f64 * 1e-9;
-    let achieved_hz = if span_s > 0.0 {
-        (samples - 1) as f64 / span_s
-    } else {
-        0.0
-    };
+    let mut dropped = expected.saturating_sub(samples);
     let names: Vec<&str> = STAGES.iter().copied().take(hops + 1).collect();
     let hop_stats: Vec<HopStats> = per
         .into_iter()
         .enumerate()
-        .map(|(k, h)| HopStats::new(names[k], names.get(k + 1).copied().unwrap_or("?"), h))
+        .map(|(k, h)| {
+            HopStats::new(
+                names.get(k).copied().unwrap_or("?"),
+                names.get(k + 1).copied().unwrap_or("?"),
+                h,
+            )
+        })
         .collect();
     // Fan-out: the extra subscribers' scan published → received, and their drops over the same
     // window.
     let mut fanout = Vec::new();
-    let mut dropped = dropped;
-    for id in EXTRA.iter().take(subscribers.saturating_sub(1)) {
-        let rec = read(&dir.join(format!("{id}.json")))?;
-        let pairs: Vec<[u64; 2]> = serde_json::from_value(rec["records"].clone())?;
+    for (id, pairs) in extra {
         let mut h = new_histogram();
         let mut got = 0u64;
-        for [sent_ns, recv_ns] in pairs {
+        for &[sent_ns, recv_ns] in pairs {
             if sent_ns >= first && sent_ns <= last {
                 let _ = h.record(recv_ns.saturating_sub(sent_ns));
                 got += 1;
@@ -441,32 +816,21 @@ fn run_graph(
         dropped += expected.saturating_sub(got);
         fanout.push(HopStats::new("scan", id, h));
     }
-    let e2e_s = Summary::of(&e2e);
-    let json = json!({
-        "transport": "iceoryx2", "variant": "lodestar-graph", "rate_hz": hz, "beams": beams,
-        "subscribers": subscribers, "pin": pin.label(), "hops": hops, "samples": samples,
-        "dropped": dropped, "sent": scan["sent"], "achieved_rate_hz": achieved_hz,
-        "e2e_ns": e2e_s, "per_hop_ns": hop_stats, "fanout_ns": fanout, "cpu": cpu["cpu"],
-        "loadavg": lodestar_bench::report::loadavg(),
-    });
-    Ok(GraphRun {
-        e2e_hist: e2e,
-        e2e: e2e_s,
+    Ok(GraphRound {
+        e2e,
         hops: hop_stats,
+        fanout,
         samples,
         dropped,
-        achieved_hz,
-        cpu,
-        json,
+        sent: 0,
+        span_ns: last.saturating_sub(first),
+        cpu: None,
+        loadavg: [0.0; 3],
     })
 }
 
 /// Quantile curves (x = "nines", −log10(1 − q); y = µs, log10) of the end-to-end latencies.
-fn plot(
-    g: &GraphRun,
-    uds: Option<&lodestar_bench::ChainResult>,
-    shape: Shape,
-) -> anyhow::Result<String> {
+fn plot(g: &GraphRun, uds: Option<&ChainResult>, shape: Shape) -> anyhow::Result<String> {
     let Shape {
         rate,
         beams,
@@ -516,26 +880,23 @@ fn ratio(a: u64, b: u64) -> String {
     }
 }
 
-fn print_table(
-    g: &GraphRun,
-    uds: Option<&lodestar_bench::ChainResult>,
-    floor: Summary,
-    graph_only: bool,
-) {
+fn print_table(g: &GraphRun, uds: Option<&ChainResult>, floor: Summary, graph_only: bool) {
     let hops = g.hops.len() as u64;
     println!(
-        "lodestar graph: {} samples, {} dropped, {:.1} Hz achieved",
-        g.samples, g.dropped, g.achieved_hz
+        "lodestar graph: {} samples, {} dropped, {:.1} Hz achieved ({} round{})",
+        g.samples,
+        g.dropped,
+        g.achieved_hz,
+        g.rounds,
+        if g.rounds == 1 { "" } else { "s" }
     );
-    if let Some(f) = g.json["fanout_ns"].as_array() {
-        for h in f {
-            println!(
-                "  fan-out scan → {:<10} p50 {:>8} µs  p99 {:>8} µs",
-                h["to"].as_str().unwrap_or("?"),
-                us(h["p50"].as_u64().unwrap_or(0)),
-                us(h["p99"].as_u64().unwrap_or(0))
-            );
-        }
+    for h in &g.fanout {
+        println!(
+            "  fan-out scan → {:<10} p50 {:>8} µs  p99 {:>8} µs",
+            h.to,
+            us(h.p50),
+            us(h.p99)
+        );
     }
     for h in &g.hops {
         println!(
@@ -546,16 +907,11 @@ fn print_table(
             us(h.p99)
         );
     }
-    if let Some(c) = g.cpu["cpu"].as_array() {
+    if let Some(c) = &g.cpu {
         let parts: Vec<String> = c
-            .iter()
-            .map(|p| {
-                format!(
-                    "{} {:.3}",
-                    p["name"].as_str().unwrap_or("?"),
-                    p["cores"].as_f64().unwrap_or(0.0)
-                )
-            })
+            .cores()
+            .into_iter()
+            .map(|(name, cores)| format!("{name} {cores:.3}"))
             .collect();
         println!("  CPU (cores): {}", parts.join(", "));
     }
@@ -596,4 +952,273 @@ fn print_table(
             .map(|(&a, b)| format!("{:>9}", ratio(a, b)))
             .collect::<String>()
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    /// Motor-bridge records (`[receipt, 4 publish stamps]`) of `n` commands, the scan of
+    /// command *i* published at `t0 + i ms`, hop *k* taking `hop(i, k)` ns; and the source's
+    /// stamps: every scan of the commands plus, after each `gap_every`-th, one that no command
+    /// came back for (dropped).
+    fn launch(
+        t0: u64,
+        n: usize,
+        hop: impl Fn(usize, usize) -> u64,
+        gap_every: usize,
+    ) -> (Vec<Vec<u64>>, Vec<u64>) {
+        let mut records = Vec::new();
+        let mut sent = Vec::new();
+        for i in 0..n {
+            let s0 = t0 + i as u64 * MS;
+            let mut stamps = vec![s0];
+            for k in 0..4 {
+                stamps.push(stamps[k] + hop(i, k));
+            }
+            let receipt = stamps.pop().unwrap_or(0);
+            records.push(std::iter::once(receipt).chain(stamps).collect());
+            sent.push(s0);
+            if (i + 1) % gap_every == 0 {
+                sent.push(s0 + MS / 2);
+            }
+        }
+        (records, sent)
+    }
+
+    fn histogram_of(values: impl IntoIterator<Item = u64>) -> Histogram<u64> {
+        let mut h = new_histogram();
+        for v in values {
+            h.record(v).unwrap();
+        }
+        h
+    }
+
+    #[test]
+    fn a_round_leaves_out_the_warm_up_and_measures_its_window_only() {
+        let (records, sent) = launch(
+            1_000 * MS,
+            WARMUP + 100,
+            |i, k| 1_000 * (k as u64 + 1) + i as u64,
+            10,
+        );
+        // 49 ms after the first measured scan: commands WARMUP..=WARMUP + 49.
+        let r = measure(&records, &sent, &[], 49 * MS).unwrap();
+        assert_eq!(r.samples, 50);
+        assert_eq!(r.span_ns, 49 * MS);
+        assert_eq!(r.hops.len(), 4);
+        assert_eq!(
+            (r.hops[0].from.as_str(), r.hops[3].to.as_str()),
+            ("scan", "motor-bridge")
+        );
+        // Scans 20..=69: the unanswered ones after 29, 39, 49, 59 lie inside, 19's and 69's
+        // outside.
+        assert_eq!(r.dropped, 4);
+        let e2e = (WARMUP..WARMUP + 50).map(|i| 10_000 + 4 * i as u64);
+        assert!(r.e2e == histogram_of(e2e), "{:?}", Summary::of(&r.e2e));
+        assert!(
+            r.hops[2].histogram == histogram_of((WARMUP..WARMUP + 50).map(|i| 3_000 + i as u64))
+        );
+        // Too few commands after the warm-up.
+        assert!(measure(&records[..WARMUP], &sent, &[], MS).is_err());
+    }
+
+    #[test]
+    fn merged_graph_rounds_add_up() {
+        let (rec_a, sent_a) = launch(1_000 * MS, WARMUP + 200, |i, k| 1_000 + (i * k) as u64, 50);
+        let (rec_b, sent_b) = launch(9_000 * MS, WARMUP + 100, |i, k| 30_000 + (i + k) as u64, 7);
+        let fan = |recs: &[Vec<u64>], every: usize| -> Vec<[u64; 2]> {
+            // The recorder saw every `every`-th scan of the commands, 5 µs after it was sent.
+            recs.iter()
+                .step_by(every)
+                .map(|r| [r[1], r[1] + 5_000])
+                .collect()
+        };
+        let extra_a = [("recorder", fan(&rec_a, 1))];
+        let extra_b = [("recorder", fan(&rec_b, 2))];
+        let mut a = measure(&rec_a, &sent_a, &extra_a, 10_000 * MS).unwrap();
+        let mut b = measure(&rec_b, &sent_b, &extra_b, 10_000 * MS).unwrap();
+        a.sent = 300;
+        b.sent = 150;
+        a.cpu = Some(CpuStats {
+            wall_s: 2.0,
+            procs: vec![("scan".into(), 400 * MS), ("landmarks".into(), 100 * MS)],
+        });
+        b.cpu = Some(CpuStats {
+            wall_s: 3.0,
+            procs: vec![("landmarks".into(), 400 * MS), ("scan".into(), 600 * MS)],
+        });
+        b.loadavg = [1.5, 1.0, 0.5];
+        assert_eq!((a.samples, b.samples), (200, 100));
+        assert!(a.dropped > 0 && b.dropped > 0);
+        let m = merge_graph(&[a, b]).unwrap();
+        let (a, b) = (
+            measure(&rec_a, &sent_a, &extra_a, 10_000 * MS).unwrap(),
+            measure(&rec_b, &sent_b, &extra_b, 10_000 * MS).unwrap(),
+        );
+        assert_eq!(m.rounds, 2);
+        assert_eq!(m.samples, 300);
+        assert_eq!(m.dropped, a.dropped + b.dropped);
+        assert_eq!(m.sent, 450);
+        let mut e2e = a.e2e.clone();
+        e2e.add(&b.e2e).unwrap();
+        assert!(m.e2e_hist == e2e);
+        assert_eq!(m.e2e, Summary::of(&e2e));
+        assert_eq!(m.e2e.count, 300);
+        // The median lies in round a (200 samples near 1–7 µs), the max in round b (~120 µs).
+        assert!(m.e2e.p50 < 20_000 && m.e2e.max > 120_000, "{:?}", m.e2e);
+        for (k, h) in m.hops.iter().enumerate() {
+            let mut want = a.hops[k].histogram.clone();
+            want.add(&b.hops[k].histogram).unwrap();
+            assert!(h.histogram == want, "hop {k}");
+            assert_eq!(h.p99, want.value_at_quantile(0.99));
+            assert_eq!((h.from.as_str(), h.to.as_str()), (STAGES[k], STAGES[k + 1]));
+        }
+        assert_eq!(m.fanout.len(), 1);
+        assert_eq!(m.fanout[0].histogram.len(), 200 + 50);
+        // 199 + 99 gaps of 1 ms over 199 + 99 ms.
+        assert!(
+            (m.achieved_hz - 298.0 / 0.298).abs() < 1e-6,
+            "{}",
+            m.achieved_hz
+        );
+        let cpu = m.cpu.as_ref().unwrap();
+        assert_eq!(cpu.wall_s, 5.0);
+        assert_eq!(
+            cpu.procs,
+            vec![
+                ("scan".to_string(), 1_000 * MS),
+                ("landmarks".to_string(), 500 * MS)
+            ]
+        );
+        assert_eq!(cpu.cores(), vec![("scan", 0.2), ("landmarks", 0.1)]);
+        let shape = Shape {
+            rate: Rate::Hz(1000.0),
+            beams: 1024,
+            subscribers: 3,
+            pin: Pin::Same,
+        };
+        let j = m.json(shape);
+        assert_eq!(j["rounds"], 2);
+        assert_eq!(j["samples"], 300);
+        assert_eq!(j["e2e_ns"]["count"], 300);
+        assert_eq!(j["cpu"][0]["cpu_ns"], 1_000 * MS);
+        assert_eq!(j["loadavg"][0], 1.5);
+        assert_eq!(j["per_hop_ns"].as_array().map(Vec::len), Some(4));
+        // One round merges to itself.
+        let one = merge_graph(std::slice::from_ref(&a)).unwrap();
+        assert!(one.e2e_hist == a.e2e && one.samples == a.samples && one.cpu.is_none());
+    }
+
+    #[test]
+    fn rounds_with_other_hops_do_not_merge() {
+        let h = |from: &str, to: &str| HopStats::new(from, to, histogram_of([1_000]));
+        let a = [h("scan", "landmarks"), h("landmarks", "orientation")];
+        let b = [h("scan", "landmarks")];
+        let c = [h("scan", "landmarks"), h("landmarks", "controller")];
+        assert!(merge_hops([&a[..], &b[..]].into_iter()).is_err());
+        assert!(merge_hops([&a[..], &c[..]].into_iter()).is_err());
+        let m = merge_hops([&a[..], &a[..]].into_iter()).unwrap();
+        assert_eq!(m[1].histogram.len(), 2);
+        assert!(merge_hops(std::iter::empty()).unwrap().is_empty());
+    }
+
+    fn chain_round(values: &[u64], wall_s: f64, cpu_ns: u64, rate_hz: f64) -> ChainResult {
+        let h = histogram_of(values.iter().copied());
+        ChainResult {
+            transport: "uds-bincode",
+            variant: Transport::UdsBincode,
+            rate_hz: 1000.0,
+            beams: 1024,
+            subscribers: 1,
+            pin: Pin::Same,
+            hops: 1,
+            samples: values.len() as u64,
+            dropped: 1,
+            sent: values.len() as u64 + 21,
+            achieved_rate_hz: rate_hz,
+            e2e_ns: Summary::of(&h),
+            per_hop_ns: vec![HopStats::new("s0", "s1", h.clone())],
+            fanout_ns: Vec::new(),
+            cpu: vec![lodestar_bench::report::ProcessCpu {
+                name: "s0".into(),
+                cpu: Some(0),
+                cpu_ns,
+                cores: cpu_ns as f64 / wall_s / 1e9,
+            }],
+            in_order: true,
+            stamps_monotonic: true,
+            lost_wakeups: 0,
+            wall_s,
+            loadavg: [0.5; 3],
+            prefix: format!("p{wall_s}"),
+            e2e_histogram: h,
+        }
+    }
+
+    #[test]
+    fn merged_chain_rounds_add_up_and_keep_the_json_shape() {
+        let a = chain_round(&[10_000, 20_000, 30_000], 1.0, 100 * MS, 1000.0);
+        let mut b = chain_round(&[50_000; 5], 3.0, 500 * MS, 500.0);
+        b.in_order = false;
+        let keys = |v: &Value| {
+            let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+            k.sort();
+            k
+        };
+        let shape = keys(&serde_json::to_value(&a).unwrap());
+        let m = merge_chain(vec![a, b]).unwrap();
+        assert_eq!((m.samples, m.dropped, m.sent), (8, 2, 8 + 42));
+        assert_eq!(m.e2e_ns.count, 8);
+        assert_eq!(m.e2e_ns.p50, m.e2e_histogram.value_at_quantile(0.5));
+        assert!(m.e2e_ns.p50 > 40_000);
+        assert_eq!(m.per_hop_ns[0].histogram.len(), 8);
+        assert_eq!(m.cpu.len(), 1);
+        assert_eq!(m.cpu[0].cpu_ns, 600 * MS);
+        assert!((m.cpu[0].cores - 0.15).abs() < 1e-12);
+        assert_eq!(m.wall_s, 4.0);
+        assert!(!m.in_order && m.stamps_monotonic);
+        assert_eq!(m.prefix, "p3");
+        // 2 + 4 gaps over 2 ms + 8 ms.
+        assert!((m.achieved_rate_hz - 600.0).abs() < 1e-9);
+        assert_eq!(keys(&serde_json::to_value(&m).unwrap()), shape);
+    }
+
+    #[test]
+    fn merged_floor_rounds_add_their_histograms() {
+        let round = |v: &[u64]| FloorResult {
+            mechanism: Mechanism::Futex,
+            pin: Pin::Same,
+            rate_hz: 1000.0,
+            one_way_ns: Summary::default(),
+            loadavg: [0.0; 3],
+            histogram: histogram_of(v.iter().copied()),
+        };
+        let s = merge_floor(&[round(&[1_000, 2_000]), round(&[3_000, 4_000, 5_000])]).unwrap();
+        assert_eq!(
+            s,
+            Summary::of(&histogram_of([1_000, 2_000, 3_000, 4_000, 5_000]))
+        );
+        assert_eq!(merge_floor(&[]).unwrap(), Summary::default());
+    }
+
+    #[test]
+    fn zero_rounds_is_a_usage_error() {
+        let args = BenchArgs {
+            rate: "1000".into(),
+            duration: 1.0,
+            rounds: 0,
+            beams: 1024,
+            pin: "same".into(),
+            json: false,
+            subscribers: 1,
+            graph_only: false,
+            bin_dir: None,
+            out: None,
+        };
+        let code = run(args).unwrap();
+        assert_eq!(code, ExitCode::from(super::super::args::EXIT_USAGE));
+    }
 }
