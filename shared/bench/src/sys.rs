@@ -243,78 +243,18 @@ impl Drop for SharedPage {
     }
 }
 
-/// Blocks while `word` holds `expected` (a shared, not process-private, futex wait). Returns on
-/// a wake-up, a spurious wake-up, a signal or when the value already differs: re-check.
-#[allow(unsafe_code)]
+/// Blocks while `word` holds `expected` (a shared futex wait, no timeout). Returns on a
+/// wake-up, a changed value or a signal: the caller re-checks.
 pub fn futex_wait(word: &AtomicU32, expected: u32) -> io::Result<()> {
-    // SAFETY: `word` is a live, aligned u32 (in shared memory); FUTEX_WAIT only reads it; the
-    // timeout pointer is null (wait forever).
-    let rc = unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAIT,
-            expected,
-            core::ptr::null::<libc::timespec>(),
-        )
-    };
-    if rc == 0 {
-        return Ok(());
-    }
-    let e = io::Error::last_os_error();
-    match e.raw_os_error() {
-        Some(libc::EAGAIN) | Some(libc::EINTR) => Ok(()),
-        _ => Err(e),
+    match futex_wait_for(word, expected, None) {
+        Err(e) if e.kind() == io::ErrorKind::Interrupted => Ok(()),
+        r => r,
     }
 }
 
-/// Like [`futex_wait`] with a relative `CLOCK_MONOTONIC` timeout (`None`: none). Returns `Ok`
-/// on a wake-up, a changed value or the timeout (re-check); a signal is `Err` (`EINTR`).
-#[allow(unsafe_code)]
-pub fn futex_wait_for(
-    word: &AtomicU32,
-    expected: u32,
-    timeout: Option<core::time::Duration>,
-) -> io::Result<()> {
-    let ts = timeout.map(|t| libc::timespec {
-        tv_sec: t.as_secs().min(i64::MAX as u64) as libc::time_t,
-        tv_nsec: t.subsec_nanos() as libc::c_long,
-    });
-    let ts_ptr = ts
-        .as_ref()
-        .map_or(core::ptr::null(), |t| t as *const libc::timespec);
-    // SAFETY: `word` is a live, aligned u32 (in shared memory); FUTEX_WAIT only reads it and
-    // the timespec, which lives on this stack frame for the call (or is null: no timeout).
-    let rc = unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAIT,
-            expected,
-            ts_ptr,
-        )
-    };
-    if rc == 0 {
-        return Ok(());
-    }
-    let e = io::Error::last_os_error();
-    match e.raw_os_error() {
-        Some(libc::EAGAIN) | Some(libc::ETIMEDOUT) => Ok(()),
-        _ => Err(e),
-    }
-}
-
-/// Wakes up to `n` waiters on `word` (shared futex).
-#[allow(unsafe_code)]
-pub fn futex_wake(word: &AtomicU32, n: i32) -> io::Result<()> {
-    // SAFETY: `word` is a live, aligned u32; FUTEX_WAKE does not access memory beyond it.
-    let rc = unsafe { libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAKE, n) };
-    if rc >= 0 {
-        Ok(())
-    } else {
-        Err(io::Error::last_os_error())
-    }
-}
+/// [`futex_wait`] with a relative `CLOCK_MONOTONIC` timeout (`None`: none); a signal is
+/// `Err(Interrupted)`; and the wake. lodestar-node's, which the graph's wake words use.
+pub use lodestar_node::sys::{futex_wait as futex_wait_for, futex_wake};
 
 /// Blocks in `poll(2)` (no timeout) until one of `fds` can be read, has hung up or is in error;
 /// a negative fd is ignored. Returns, per fd, whether it is ready. Restarts after signals.

@@ -211,8 +211,9 @@ pub fn cpu_time_ns(pid: u32) -> Option<u64> {
 }
 
 /// Blocks while `word` holds `expected`: `FUTEX_WAIT` (shared, so that processes mapping the
-/// same memory meet), with a relative `CLOCK_MONOTONIC` timeout (`None`: none). Returns on a
-/// wake-up, a changed value (`EAGAIN`), the timeout or a signal (`EINTR`): the caller re-checks.
+/// same memory meet), with a relative `CLOCK_MONOTONIC` timeout (`None`: none). Returns `Ok` on
+/// a wake-up, a changed value (`EAGAIN`) or the timeout — the caller re-checks — and
+/// `Err(Interrupted)` on a signal (`EINTR`).
 pub fn futex_wait(
     word: &AtomicU32,
     expected: u32,
@@ -241,15 +242,15 @@ pub fn futex_wait(
     }
     let e = std::io::Error::last_os_error();
     match e.raw_os_error() {
-        Some(libc::EAGAIN) | Some(libc::ETIMEDOUT) | Some(libc::EINTR) => Ok(()),
+        Some(libc::EAGAIN) | Some(libc::ETIMEDOUT) => Ok(()),
         _ => Err(e),
     }
 }
 
-/// Wakes every waiter blocked in [`futex_wait`] on `word` (async-signal-safe: one syscall).
-pub fn futex_wake(word: &AtomicU32) -> std::io::Result<()> {
+/// Wakes up to `n` waiters blocked in [`futex_wait`] on `word` (async-signal-safe: one syscall).
+pub fn futex_wake(word: &AtomicU32, n: i32) -> std::io::Result<()> {
     // SAFETY: `word` is a live, aligned u32; FUTEX_WAKE does not access memory beyond it.
-    let rc = unsafe { libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAKE, i32::MAX) };
+    let rc = unsafe { libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAKE, n) };
     if rc >= 0 {
         Ok(())
     } else {
@@ -339,7 +340,7 @@ extern "C" fn on_termination(sig: libc::c_int) {
             // clears the slot and then waits for running handlers (IN_HANDLER) to finish.
             let word = unsafe { &*p };
             word.fetch_add(1, Ordering::SeqCst);
-            let _ = futex_wake(word);
+            let _ = futex_wake(word, i32::MAX);
         }
     }
     IN_HANDLER.fetch_sub(1, Ordering::SeqCst);

@@ -172,7 +172,7 @@ impl Wake {
         // Dekker with `wait`: either this load sees the sleeper, or the sleeper's FUTEX_WAIT
         // sees `pending` changed and does not sleep.
         if s.sleepers.load(Ordering::SeqCst) > 0 {
-            futex_wake(&s.pending)?;
+            futex_wake(&s.pending, i32::MAX)?;
         }
         Ok(())
     }
@@ -188,7 +188,11 @@ impl Wake {
         let s = self.shared();
         s.sleepers.fetch_add(1, Ordering::SeqCst);
         let r = if s.pending.load(Ordering::SeqCst) == 0 {
-            futex_wait(&s.pending, 0, timeout)
+            match futex_wait(&s.pending, 0, timeout) {
+                // A signal: the caller's loop checks what it means.
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(()),
+                r => r,
+            }
         } else {
             Ok(())
         };
