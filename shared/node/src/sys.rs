@@ -325,8 +325,9 @@ pub(crate) unsafe trait AtomicsOnly {}
 /// The termination signal (SIGINT or SIGTERM) received so far, if any ([`install_termination_handler`]).
 static TERMINATION: AtomicI32 = AtomicI32::new(0);
 /// Futex words to bump and wake when a termination signal arrives (the waiting loops' words).
-static SIGNAL_WAKES: [AtomicPtr<AtomicU32>; 16] =
-    [const { AtomicPtr::new(std::ptr::null_mut()) }; 16];
+/// A service has one loop; a test process may run a whole graph's loops in threads.
+static SIGNAL_WAKES: [AtomicPtr<AtomicU32>; 64] =
+    [const { AtomicPtr::new(std::ptr::null_mut()) }; 64];
 /// Signal handlers running right now (a slot is released only when this is zero).
 static IN_HANDLER: AtomicUsize = AtomicUsize::new(0);
 

@@ -70,7 +70,10 @@ impl Default for Shutdown {
 
 impl Shutdown {
     /// SIGINT and SIGTERM: what a process started by the launcher uses. [`run`] installs
-    /// lodestar's termination handler ([`sys::install_termination_handler`]).
+    /// lodestar's termination handler ([`sys::install_termination_handler`]); it stays installed
+    /// and the signal stays recorded, so a later loop of the process returns at once (a process
+    /// asked to stop stays asked; in a test binary that runs services in threads, Ctrl-C ends
+    /// the loops rather than the binary).
     pub fn signals() -> Self {
         Self {
             signals: true,
