@@ -639,13 +639,6 @@ publishes = ["lodestar/orientation/estimate"]
 source = "geometric"
 
 [[process]]
-id = "supervisor"
-binary = "lodestar-supervisor"
-subscribes = ["lodestar/landmarks/detections", "lodestar/control/wheel_cmd", "lodestar/operator/command"]
-publishes = ["lodestar/plan/trajectory", "lodestar/mission/status"]
-nice = 10
-{c3}
-[[process]]
 id = "controller"
 binary = "lodestar-controller"
 subscribes = ["lodestar/landmarks/detections", "lodestar/orientation/estimate", "lodestar/plan/trajectory", "lodestar/mission/status"]
@@ -663,7 +656,16 @@ stop_first = true
 watchdog_periods = 3
 record_path = "{motor_rec}"
 record_capacity = {capacity}
-"#,
+
+# Started last: its listeners come after the data path's, and a notifier wakes listeners in
+# the order they subscribed (the command wakes the motor bridge before the supervisor).
+[[process]]
+id = "supervisor"
+binary = "lodestar-supervisor"
+subscribes = ["lodestar/landmarks/detections", "lodestar/control/wheel_cmd", "lodestar/operator/command"]
+publishes = ["lodestar/plan/trajectory", "lodestar/mission/status"]
+nice = 10
+{c3}"#,
         g0 = m.goal[0],
         g1 = m.goal[1],
         g2 = m.goal[2],
