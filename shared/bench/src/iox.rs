@@ -57,54 +57,15 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
-use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
-use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
-use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
-use iceoryx2_cal::*;
 use lodestar_msgs::{Header, LandmarkObservation, Scan, VelocityCommand, monotonic_now_ns};
 
-/// Defines a service variant that is `iceoryx2::service::ipc::Service` in every concept but the
-/// event (the one difference).
-macro_rules! ipc_service_with_event {
-    ($(#[$doc:meta])* $name:ident, $event:ty) => {
-        $(#[$doc])*
-        #[derive(Debug, Clone)]
-        pub struct $name {}
-
-        impl iceoryx2::service::Service for $name {
-            type StaticStorage = static_storage::recommended::Ipc;
-            type ConfigSerializer = serialize::recommended::Recommended;
-            type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-                dynamic_storage::recommended::PersistentIpc<T>;
-            type Bag = bag::recommended::Recommended;
-            type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-                dynamic_storage::recommended::Ipc<T>;
-            type ServiceNameHasher = hash::recommended::Recommended;
-            type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
-            type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
-            type Connection = zero_copy_connection::recommended::Ipc;
-            type Event = $event;
-            type Monitoring = monitoring::recommended::Ipc;
-            type Reactor = reactor::recommended::Ipc;
-            type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-                arc_sync_policy::single_threaded::SingleThreaded<T>;
-            type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
-                dynamic_storage::recommended::Ipc<KeyType>;
-            type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
-            type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
-        }
-
-        impl iceoryx2::service::internal::ServiceInternal<$name> for $name {}
-    };
-}
-
-ipc_service_with_event!(
+lodestar_node::ipc_service_with_event!(
     /// `iceoryx2::service::ipc::Service` with futex (semaphore) events: see the module docs.
     FutexService,
     iceoryx2_cal::event::SemaphoreShmCountingBitSet
 );
 
-ipc_service_with_event!(
+lodestar_node::ipc_service_with_event!(
     /// [`FutexService`] with our own futex event ([`crate::futex_event::FutexEvent`]), whose
     /// `Listener::timed_wait` is a `FUTEX_WAIT` with a timeout: blocking, with a deadline. Still
     /// not attachable to a WaitSet (no file descriptor), so one inbox per consumer.

@@ -48,12 +48,6 @@ use iceoryx2_cal::event::{
     FileName, ListenerCreateError, ListenerWaitError, NotifierNotifyError, NotifierOpenError, Path,
 };
 use iceoryx2_cal::named_concept::{NamedConceptPathHintRemoveError, NamedConceptRemoveError};
-use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
-use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
-use iceoryx2_cal::{
-    arc_sync_policy, bag, dynamic_storage, hash, monitoring, reactor, resizable_shared_memory,
-    serialize, shared_memory, static_storage, zero_copy_connection,
-};
 use std::cell::RefCell;
 use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -376,36 +370,90 @@ pub type WakeEvent = EventImpl<
     WakeWaiter,
 >;
 
-/// lodestar's iceoryx2 service type: `iceoryx2::service::ipc::Service` in every concept but the
-/// event, which is [`WakeEvent`] (see the module docs). Every lodestar process of a run must use
-/// it (the launcher, the services, the tests' probes): a service is opened with one type.
-#[derive(Debug, Clone)]
-pub struct Ipc {}
-
-impl iceoryx2::service::Service for Ipc {
-    type StaticStorage = static_storage::recommended::Ipc;
-    type ConfigSerializer = serialize::recommended::Recommended;
-    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::PersistentIpc<T>;
-    type Bag = bag::recommended::Recommended;
-    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<T>;
-    type ServiceNameHasher = hash::recommended::Recommended;
-    type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
-    type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
-    type Connection = zero_copy_connection::recommended::Ipc;
-    type Event = WakeEvent;
-    type Monitoring = monitoring::recommended::Ipc;
-    type Reactor = reactor::recommended::Ipc;
-    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-        arc_sync_policy::single_threaded::SingleThreaded<T>;
-    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
-        dynamic_storage::recommended::Ipc<KeyType>;
-    type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
-    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+/// The crates [`ipc_service_with_event!`](crate::ipc_service_with_event) expands to (so that a
+/// user of the macro needs no dependency of its own on them).
+#[doc(hidden)]
+pub mod __deps {
+    pub use iceoryx2;
+    pub use iceoryx2_bb_elementary_traits;
+    pub use iceoryx2_cal;
 }
 
-impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
+/// Defines an iceoryx2 service type that is `iceoryx2::service::ipc::Service` in every concept but
+/// the event: `ipc_service_with_event!(/// docs\n Name, EventType);`. lodestar's [`Ipc`] is one;
+/// `lodestar-bench` defines its futex variants with it.
+#[macro_export]
+macro_rules! ipc_service_with_event {
+    ($(#[$doc:meta])* $name:ident, $event:ty) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone)]
+        pub struct $name {}
+
+        impl $crate::wake::__deps::iceoryx2::service::Service for $name {
+            type StaticStorage =
+                $crate::wake::__deps::iceoryx2_cal::static_storage::recommended::Ipc;
+            type ConfigSerializer =
+                $crate::wake::__deps::iceoryx2_cal::serialize::recommended::Recommended;
+            type PersistentDynamicStorage<
+                T: ::core::fmt::Debug
+                    + Send
+                    + Sync
+                    + $crate::wake::__deps::iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend
+                    + 'static,
+            > = $crate::wake::__deps::iceoryx2_cal::dynamic_storage::recommended::PersistentIpc<T>;
+            type Bag = $crate::wake::__deps::iceoryx2_cal::bag::recommended::Recommended;
+            type DynamicStorage<
+                T: ::core::fmt::Debug
+                    + Send
+                    + Sync
+                    + $crate::wake::__deps::iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend
+                    + 'static,
+            > = $crate::wake::__deps::iceoryx2_cal::dynamic_storage::recommended::Ipc<T>;
+            type ServiceNameHasher =
+                $crate::wake::__deps::iceoryx2_cal::hash::recommended::Recommended;
+            type SharedMemory = $crate::wake::__deps::iceoryx2_cal::shared_memory::recommended::Ipc<
+                $crate::wake::__deps::iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator,
+            >;
+            type ResizableSharedMemory =
+                $crate::wake::__deps::iceoryx2_cal::resizable_shared_memory::recommended::Ipc<
+                    $crate::wake::__deps::iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator,
+                >;
+            type Connection =
+                $crate::wake::__deps::iceoryx2_cal::zero_copy_connection::recommended::Ipc;
+            type Event = $event;
+            type Monitoring = $crate::wake::__deps::iceoryx2_cal::monitoring::recommended::Ipc;
+            type Reactor = $crate::wake::__deps::iceoryx2_cal::reactor::recommended::Ipc;
+            type ArcThreadSafetyPolicy<
+                T: Send
+                    + ::core::fmt::Debug
+                    + $crate::wake::__deps::iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable,
+            > = $crate::wake::__deps::iceoryx2_cal::arc_sync_policy::single_threaded::SingleThreaded<T>;
+            type BlackboardMgmt<
+                KeyType: Send
+                    + Sync
+                    + ::core::fmt::Debug
+                    + $crate::wake::__deps::iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend
+                    + 'static,
+            > = $crate::wake::__deps::iceoryx2_cal::dynamic_storage::recommended::Ipc<KeyType>;
+            type BlackboardPayload =
+                $crate::wake::__deps::iceoryx2_cal::shared_memory::recommended::Ipc<
+                    $crate::wake::__deps::iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator,
+                >;
+            type UniqueId = $crate::wake::__deps::iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+        }
+
+        impl $crate::wake::__deps::iceoryx2::service::internal::ServiceInternal<$name> for $name {}
+    };
+}
+
+crate::ipc_service_with_event!(
+    /// lodestar's iceoryx2 service type: `iceoryx2::service::ipc::Service` in every concept but
+    /// the event, which is [`WakeEvent`] (see the module docs). Every lodestar process of a run
+    /// must use it (the launcher, the services, the tests' probes): a service is opened with one
+    /// type.
+    Ipc,
+    WakeEvent
+);
 
 #[cfg(test)]
 mod tests {
