@@ -108,6 +108,7 @@ enum Kind<'a> {
 }
 
 /// The inputs of one waiting thread: listeners (plain or with a deadline) and intervals.
+/// Attach everything before [`run`], which holds the attachments while it runs.
 pub struct WaitSet<'a> {
     wake: Arc<Wake>,
     attachments: RefCell<Vec<Kind<'a>>>,
