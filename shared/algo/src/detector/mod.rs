@@ -337,6 +337,37 @@ fn asin_small(x: f64) -> f64 {
 /// Largest bearing offset from the seed handled by the walk (the polynomial's domain).
 const MAX_OFFSET_RAD: f64 = 0.8;
 
+/// One side of the paper's gap test, over the beams walked away from a seed at range `r`
+/// (validity, range): `true` on a jump farther than `jump` or more than `max_missing` beams
+/// without a return in a row; the walk ends on a jump nearer (something in front).
+fn gap_side<'a>(
+    beams: impl Iterator<Item = (&'a bool, &'a f32)>,
+    r: f64,
+    jump: f64,
+    max_missing: usize,
+) -> bool {
+    let (mut last, mut missing) = (r, 0usize);
+    for (&v, &rj) in beams {
+        if !v {
+            missing += 1;
+            if missing > max_missing {
+                return true;
+            }
+            continue;
+        }
+        missing = 0;
+        let rj = f64::from(rj);
+        if rj > last + jump {
+            return true;
+        }
+        if rj < last - jump {
+            break;
+        }
+        last = rj;
+    }
+    false
+}
+
 /// A view of one sensor's block.
 #[derive(Debug, Clone, Copy)]
 struct Block {
@@ -375,6 +406,20 @@ impl Block {
         } else {
             None
         }
+    }
+
+    /// The beams visited walking from `i` at most `n` steps in one direction: it stops at the
+    /// block's end, or on coming back to `i` (a wrapping block).
+    #[inline]
+    fn walk(&self, i: usize, forward: bool, n: usize) -> impl Iterator<Item = usize> + '_ {
+        let mut j = i;
+        (0..n).map_while(move |_| match self.step(j, forward) {
+            Some(k) if k != i => {
+                j = k;
+                Some(k)
+            }
+            _ => None,
+        })
     }
 }
 
@@ -777,12 +822,7 @@ impl Detector {
             return !(nearer_after | nearer_before);
         }
         for forward in [false, true] {
-            let mut j = i;
-            for _ in 0..w {
-                match b.step(j, forward) {
-                    Some(k) if k != i => j = k,
-                    _ => break,
-                }
+            for j in b.walk(i, forward, w) {
                 if scan.valid[j] {
                     let rj = scan.range_m[j];
                     if (forward && rj < r) || (!forward && rj <= r) {
@@ -803,70 +843,23 @@ impl Detector {
         let limit = beams_within(1.5, half, b, || asin_small(rr / (r + rr))).saturating_add(2);
         let jump = self.cfg.jump_m.max(4.0 * self.sigma(r + rr));
         let li = i - b.first;
+        let max_missing = self.cfg.max_missing;
         if li >= limit && li + limit < b.len {
             // No wrap, no end within the window: straight over the slices.
-            let max_missing = self.cfg.max_missing;
-            fn side<'a>(
-                beams: impl Iterator<Item = (&'a bool, &'a f32)>,
-                r: f64,
-                jump: f64,
-                max_missing: usize,
-            ) -> bool {
-                let (mut last, mut missing) = (r, 0usize);
-                for (&v, &rj) in beams {
-                    if !v {
-                        missing += 1;
-                        if missing > max_missing {
-                            return true;
-                        }
-                        continue;
-                    }
-                    missing = 0;
-                    let rj = f64::from(rj);
-                    if rj > last + jump {
-                        return true;
-                    }
-                    if rj < last - jump {
-                        break;
-                    }
-                    last = rj;
-                }
-                false
-            }
             let (v, rg) = (&scan.valid, &scan.range_m);
             let below = v[i - limit..i]
                 .iter()
                 .rev()
                 .zip(rg[i - limit..i].iter().rev());
             let above = v[i + 1..=i + limit].iter().zip(&rg[i + 1..=i + limit]);
-            return side(below, r, jump, max_missing) || side(above, r, jump, max_missing);
+            return gap_side(below, r, jump, max_missing) || gap_side(above, r, jump, max_missing);
         }
-        for forward in [false, true] {
-            let (mut j, mut last, mut missing) = (i, r, 0usize);
-            for _ in 0..limit {
-                match b.step(j, forward) {
-                    Some(k) if k != i => j = k,
-                    _ => break,
-                }
-                if !scan.valid[j] {
-                    missing += 1;
-                    if missing > self.cfg.max_missing {
-                        return true;
-                    }
-                    continue;
-                }
-                missing = 0;
-                let rj = f64::from(scan.range_m[j]);
-                if rj > last + jump {
-                    return true;
-                }
-                if rj < last - jump {
-                    break;
-                }
-                last = rj;
-            }
-        }
-        false
+        [false, true].into_iter().any(|forward| {
+            let beams = b
+                .walk(i, forward, limit)
+                .map(|j| (&scan.valid[j], &scan.range_m[j]));
+            gap_side(beams, r, jump, max_missing)
+        })
     }
 
     /// Point of beam `j` in the seed's local frame (x along the seed's bearing `b0`).
