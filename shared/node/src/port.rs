@@ -141,15 +141,23 @@ impl<T: Sample> Inbox<T> {
     }
 
     /// Drains events, then calls `f` on every pending sample, oldest first. Returns the count.
-    pub fn for_each(&self, mut f: impl FnMut(&T)) -> Result<usize, NodeError> {
+    pub fn for_each(&self, f: impl FnMut(&T)) -> Result<usize, NodeError> {
         self.drain_events()?;
-        let mut n = 0;
-        while let Some(s) = self.receive()? {
-            f(&s);
-            n += 1;
-        }
-        Ok(n)
+        each_sample(|| self.receive(), f)
     }
+}
+
+/// Calls `f` on every sample `receive` yields until it yields none; returns the count.
+fn each_sample<S: core::ops::Deref>(
+    mut receive: impl FnMut() -> Result<Option<S>, NodeError>,
+    mut f: impl FnMut(&S::Target),
+) -> Result<usize, NodeError> {
+    let mut n = 0;
+    while let Some(s) = receive()? {
+        f(&s);
+        n += 1;
+    }
+    Ok(n)
 }
 
 /// The receiving end of a topic that never wakes this process: a subscriber without a listener.
@@ -189,13 +197,8 @@ impl<T: Sample> Reader<T> {
     }
 
     /// Calls `f` on every pending sample, oldest first. Returns the count.
-    pub fn for_each(&self, mut f: impl FnMut(&T)) -> Result<usize, NodeError> {
-        let mut n = 0;
-        while let Some(s) = self.receive()? {
-            f(&s);
-            n += 1;
-        }
-        Ok(n)
+    pub fn for_each(&self, f: impl FnMut(&T)) -> Result<usize, NodeError> {
+        each_sample(|| self.receive(), f)
     }
 }
 
