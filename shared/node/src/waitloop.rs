@@ -407,38 +407,42 @@ mod tests {
         assert!(domain.shm_files().is_empty());
     }
 
-    /// An interval ticks while nothing else happens, once per elapsed period (five ticks of a
-    /// 10 ms interval take at least 40 ms: the first is due one period after the start).
+    /// An interval ticks while nothing else happens (and a zero period is refused).
     #[test]
-    fn intervals_tick_once_per_elapsed_period() {
+    fn intervals_tick_while_nothing_else_happens() {
         let env = NodeEnv::standalone("ticker");
         let domain = env.domain.clone();
         let ctx = Ctx::new(env).unwrap();
         let ws = ctx.waitset().unwrap();
         let g = ws.attach_interval(Duration::from_millis(10)).unwrap();
         let mut ticks = 0;
-        let t0 = std::time::Instant::now();
         let exit = run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
             assert!(id.has_event_from(&g));
             ticks += 1;
-            Ok(if ticks == 5 {
-                Flow::Stop
-            } else {
-                Flow::Continue
-            })
+            Ok(if ticks == 5 { Flow::Stop } else { Flow::Continue })
         })
         .unwrap();
         assert_eq!(exit, LoopExit::Stopped);
         assert_eq!(ticks, 5);
-        assert!(
-            t0.elapsed() >= Duration::from_millis(40),
-            "{:?}",
-            t0.elapsed()
-        );
         assert!(ws.attach_interval(Duration::ZERO).is_err());
         drop(ws);
         drop(ctx);
         domain.remove_all();
+    }
+
+    /// Deadlines and intervals fall due on the grid `start + k·period`, the next point after
+    /// now: once per elapsed period, never twice for one, and periods missed while the thread
+    /// was busy do not pile up.
+    #[test]
+    fn due_times_follow_the_period_grid() {
+        let s = std::time::Instant::now();
+        let p = Duration::from_millis(10);
+        let at = |ms: u64| s + Duration::from_millis(ms);
+        assert_eq!(next_on_grid(s, p, s), at(10), "due again one period later");
+        assert_eq!(next_on_grid(s, p, at(9)), at(10));
+        assert_eq!(next_on_grid(s, p, at(10)), at(20), "a due point is not due twice");
+        assert_eq!(next_on_grid(s, p, at(25)), at(30), "missed periods are skipped");
+        assert_eq!(next_on_grid(at(10), p, s), at(20), "a clock before the grid's start");
     }
 
     /// Two nodes in threads, one fresh domain: samples flow with their header, the deadline
