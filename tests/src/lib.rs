@@ -281,7 +281,6 @@ impl<T: Sample + Send> Recorder<T> {
                     return Ok(Flow::Stop);
                 }
                 if wid.has_event_from(&g) {
-                    inbox.drain_events()?;
                     while let Some(x) = inbox.receive()? {
                         s.lock()
                             .unwrap()

@@ -300,10 +300,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let g_h = ws
         .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
         .map_err(attach_err)?;
-    let g_p = ws
+    let _g_p = ws
         .attach_notification(plans.listener())
         .map_err(attach_err)?;
-    let g_s = ws
+    let _g_s = ws
         .attach_notification(status.listener())
         .map_err(attach_err)?;
     ctx.ready()?;
@@ -313,19 +313,15 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut recent = Recent::default();
     let mut pending: Option<HeadingEstimate> = None;
     let mut stale_reported = false;
-    // Wall-clock time of the last estimate received (the WaitSet deadline is wall-clock too). A
-    // deadline can fire early when the estimate was drained in a wake-up the WaitSet attributed
-    // to another input; the watchdog zeroes only when the input really is stale.
+    // Wall-clock time of the last estimate received (the deadline is wall-clock too). The
+    // deadline counts the estimates' notifications, this their samples: the watchdog zeroes only
+    // when both say the input is stale.
     let mut last_heading_wall_ns: Option<u64> = None;
     let watchdog_ns = (cfg.watchdog_s * 1e9) as u64;
 
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         // Every wake-up takes every input's samples: status and plan first, then observations,
-        // then the estimates that trigger commands. Each input's events are drained only on its
-        // own wake-up (no `recvfrom` for the rare plan and status events in the control cycle).
-        if id.has_event_from(&g_s) {
-            status.drain_events()?;
-        }
+        // then the estimates that trigger commands (the wait loop has taken the events).
         while let Some(s) = status.receive()? {
             if s.state() == Ok(MissionState::Aborted) && !state.aborted {
                 tracing::warn!("mission aborted: zero velocity from now on");
@@ -337,9 +333,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                     pending = None;
                 }
             }
-        }
-        if id.has_event_from(&g_p) {
-            plans.drain_events()?;
         }
         while let Some(p) = plans.receive()? {
             if p.plan_id == state.plan_id {
@@ -397,12 +390,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         recent.take(&landmarks)?;
         // The estimate waiting for the plan first, then the new ones (no allocation). While a
         // verdict is awaited (replanning) every estimate waits.
-        // Drain the estimates' events only on their own wake-up: that is what resets the
-        // watchdog deadline (draining them in a wake-up caused by another input would leave the
-        // deadline running from the previous estimate and fire it early).
-        if id.has_event_from(&g_h) {
-            headings.drain_events()?;
-        }
         let mut first = if state.awaiting.is_none() {
             pending.take()
         } else {

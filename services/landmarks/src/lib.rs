@@ -149,7 +149,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         if let Some(c) = &quiet_commands {
             c.for_each(&mut take)?;
         }
-        scans.drain_events()?;
         if lockstep && last_stamp.is_some() && motion_stamp != last_stamp {
             return Ok(Flow::Continue); // the scan stays queued until its command is here
         }

@@ -221,7 +221,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             tracing::debug!("command stale: zero");
             send_zero(&mut base, clock.now_ns(), CommandMode::Stale)?;
         } else if id.has_event_from(&g_cmd) {
-            commands.drain_events()?;
             while let Some(c) = commands.receive()? {
                 recorder.record(&c, lodestar_msgs::monotonic_now_ns());
                 ctx.clock.observe(c.header.source_stamp_ns);

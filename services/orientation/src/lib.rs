@@ -21,7 +21,7 @@ use lodestar_msgs::{
 };
 use lodestar_node::config::{ConfigError, ServiceConfig};
 use lodestar_node::{
-    Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+    Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Reader, Shutdown, Stamp, waitloop,
 };
 use serde::Deserialize;
 
@@ -134,9 +134,10 @@ fn step_with(
 /// Runs the estimator until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
     let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
-    let odometry: Option<Inbox<Odometry>> = match cfg.source {
+    // The odometry is read on the reading's wake-up (no listener of its own).
+    let odometry: Option<Reader<Odometry>> = match cfg.source {
         AlgoSource::Odometry | AlgoSource::Fused | AlgoSource::Window => {
-            Some(ctx.subscribe(&topics::ODOMETRY)?)
+            Some(ctx.read(&topics::ODOMETRY)?)
         }
         AlgoSource::Geometric => None,
     };
@@ -151,11 +152,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut odom = Pose::START;
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         if id.has_event_from(&g) {
-            landmarks.drain_events()?;
             while let Some(obs) = landmarks.receive()? {
                 if let Some(o) = &odometry {
                     // Odometry of this tick was published before the scan it derives from.
-                    o.drain_events()?;
                     while let Some(s) = o.receive()? {
                         if s.header.source_stamp_ns <= obs.header.source_stamp_ns {
                             odom = s.pose.to_paper();

@@ -150,7 +150,6 @@ pub fn record(
     ctx.ready()?;
     let exit = waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         if id.has_event_from(&g) {
-            scans.drain_events()?;
             while let Some(s) = scans.receive()? {
                 let now = lodestar_msgs::monotonic_now_ns();
                 // Read the sweep as a recorder would (every beam), then keep the stamps.

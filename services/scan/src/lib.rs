@@ -244,7 +244,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     ctx.ready()?;
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         if id.has_event_from(&g) {
-            truth.drain_events()?;
             while let Some(t) = truth.receive()? {
                 let pose = t.pose.to_paper();
                 let scan = state.step(

@@ -280,7 +280,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             }
         }
         if id.has_event_from(&g_cmd) {
-            commands.drain_events()?;
             while let Some(c) = commands.receive()? {
                 let mode = c.mode().ok();
                 if cfg.lockstep {

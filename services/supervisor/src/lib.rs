@@ -45,7 +45,8 @@ use lodestar_msgs::{
 };
 use lodestar_node::config::{ConfigError, ServiceConfig, non_negative};
 use lodestar_node::{
-    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Reader, Shutdown, Stamp,
+    waitloop,
 };
 use serde::Deserialize;
 
@@ -461,11 +462,12 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let landmarks: Inbox<LandmarkObservation> = ctx.subscribe(&topics::LANDMARK)?;
     let commands: Inbox<VelocityCommand> = ctx.subscribe(&topics::COMMAND)?;
     let operator: Inbox<MissionCommand> = ctx.subscribe(&topics::MISSION_COMMAND)?;
-    // Replanning needs the heading the controller used at the plan's end.
-    let headings: Option<Inbox<HeadingEstimate>> = cfg
+    // Replanning needs the heading the controller used at the plan's end: read on the
+    // readings' and commands' wake-ups (no listener of its own).
+    let headings: Option<Reader<HeadingEstimate>> = cfg
         .replan
         .enabled()
-        .then(|| ctx.subscribe(&topics::HEADING))
+        .then(|| ctx.read(&topics::HEADING))
         .transpose()?;
     let mut plan_out: Outbox<Plan> = ctx.publish(&topics::PLAN, NodeRole::Plan)?;
     let mut status_out: Outbox<MissionStatus> =
@@ -514,7 +516,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     )?;
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         if id.has_event_from(&g_o) {
-            operator.drain_events()?;
             while let Some(c) = operator.receive()? {
                 let a = state.on_operator(&c);
                 publish(&state, a, &c.header)?;
@@ -522,22 +523,19 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         }
         // Readings and headings before the commands derived from them (replanning looks
         // them up by the command's stamp).
-        landmarks.drain_events()?;
         while let Some(o) = landmarks.receive()? {
             let a = state.on_observation(&o);
             publish(&state, a, &o.header)?;
         }
         if let Some(h) = &headings {
-            h.drain_events()?;
             while let Some(e) = h.receive()? {
                 state.on_heading(&e);
             }
         }
         if id.has_event_from(&g_c) {
-            commands.drain_events()?;
             while let Some(c) = commands.receive()? {
                 if let Some(h) = &headings {
-                    // What arrived since the drain above (the command's own reading and heading
+                    // What arrived since the reads above (the command's own reading and heading
                     // reached this process before the command was published).
                     while let Some(o) = landmarks.receive()? {
                         let a = state.on_observation(&o);

@@ -1,7 +1,8 @@
 //! Typed ports over the catalogue of `lodestar_msgs::topics`. Every topic is a
 //! publish-subscribe service plus an event service of the same name: an [`Outbox`] stamps the
 //! header, sends and notifies; an [`Inbox`] is woken through its listener (attached to the
-//! WaitSet, see [`waitloop`](crate::waitloop)) and then drains the listener and the subscriber.
+//! wait set, see [`waitloop`](crate::waitloop), which takes the events) and then drains the
+//! subscriber.
 //! Never assume one wake-up per sample: events coalesce.
 
 use crate::error::NodeError;
@@ -119,8 +120,10 @@ impl<T: Sample> Inbox<T> {
         &self.port.listener
     }
 
-    /// Consumes every pending event not yet taken by the wait loop (which consumes the events
-    /// that wake it). Returns whether a publisher was reported dead among them.
+    /// Consumes the pending events: for an inbox read without a wait loop (a probe polling
+    /// [`Inbox::latest`]). Inside a loop, never: the loop takes the events of the inputs attached
+    /// to it, and an event taken here would not reach it (nor restart a deadline). Returns
+    /// whether a publisher was reported dead among them.
     pub fn drain_events(&self) -> Result<bool, NodeError> {
         self.port.drain_events().map_err(|_| NodeError::Event)
     }
@@ -130,9 +133,8 @@ impl<T: Sample> Inbox<T> {
         self.port.receive().map_err(|_| NodeError::Receive)
     }
 
-    /// Drains events and samples, keeping only the newest sample (latest-value consumers).
+    /// Takes every pending sample, keeping only the newest (latest-value consumers).
     pub fn latest(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
-        self.drain_events()?;
         let mut last = None;
         while let Some(s) = self.receive()? {
             last = Some(s);
@@ -140,9 +142,8 @@ impl<T: Sample> Inbox<T> {
         Ok(last)
     }
 
-    /// Drains events, then calls `f` on every pending sample, oldest first. Returns the count.
+    /// Calls `f` on every pending sample, oldest first. Returns the count.
     pub fn for_each(&self, f: impl FnMut(&T)) -> Result<usize, NodeError> {
-        self.drain_events()?;
         each_sample(|| self.receive(), f)
     }
 }

@@ -419,7 +419,11 @@ mod tests {
         let exit = run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
             assert!(id.has_event_from(&g));
             ticks += 1;
-            Ok(if ticks == 5 { Flow::Stop } else { Flow::Continue })
+            Ok(if ticks == 5 {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
         })
         .unwrap();
         assert_eq!(exit, LoopExit::Stopped);
@@ -440,9 +444,21 @@ mod tests {
         let at = |ms: u64| s + Duration::from_millis(ms);
         assert_eq!(next_on_grid(s, p, s), at(10), "due again one period later");
         assert_eq!(next_on_grid(s, p, at(9)), at(10));
-        assert_eq!(next_on_grid(s, p, at(10)), at(20), "a due point is not due twice");
-        assert_eq!(next_on_grid(s, p, at(25)), at(30), "missed periods are skipped");
-        assert_eq!(next_on_grid(at(10), p, s), at(20), "a clock before the grid's start");
+        assert_eq!(
+            next_on_grid(s, p, at(10)),
+            at(20),
+            "a due point is not due twice"
+        );
+        assert_eq!(
+            next_on_grid(s, p, at(25)),
+            at(30),
+            "missed periods are skipped"
+        );
+        assert_eq!(
+            next_on_grid(at(10), p, s),
+            at(20),
+            "a clock before the grid's start"
+        );
     }
 
     /// Two nodes in threads, one fresh domain: samples flow with their header, the deadline
