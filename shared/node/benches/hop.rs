@@ -1,6 +1,6 @@
 //! One hop's cost without the scheduler: a small sample (the heading estimate, 1 and 3
 //! subscribers) sent through lodestar's ports and taken as the wait loop and a service do
-//! (`try_wait`, then the service's drain and receive), against the same-sized payload
+//! (`try_wait`, then receive), against the same-sized payload
 //! bincode-encoded, written to a Unix stream socket pair and read back. One thread, so no
 //! wake-up is slept on: this is the per-sample work of the two transports, not their wake-ups
 //! (see `lodestar bench` for the whole pipeline, `examples/pingpong.rs` for the wake-ups).
@@ -32,9 +32,9 @@ fn hop(c: &mut Criterion) {
                 out.send(Stamp::Source(t), t, |h| h.set_theta(0.1, 0.0))
                     .unwrap();
                 for i in &inboxes {
-                    // What the wait loop and then the service do on a wake-up.
+                    // What the wait loop (take the events) and then the service (take the
+                    // samples) do on a wake-up.
                     i.listener().try_wait(|_| {}).unwrap();
-                    i.drain_events().unwrap();
                     while let Some(s) = i.receive().unwrap() {
                         black_box(s.theta_rad());
                     }
