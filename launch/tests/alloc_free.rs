@@ -20,9 +20,7 @@
 use iceoryx2::prelude::*;
 use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
 use lodestar_algo::laser::Scan as AlgoScan;
-use lodestar_msgs::{
-    HeadingEstimate, LandmarkObservation, NodeRole, Sample, VelocityCommand, topics,
-};
+use lodestar_msgs::{HeadingEstimate, NodeRole, Sample, VelocityCommand, topics};
 use lodestar_node::{
     Domain, Flow, Ipc, NodeEnv, NodeError, ServiceConfig, Shutdown, WaitSet, waitloop,
 };
@@ -90,16 +88,15 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
             .unwrap();
         }
         // orientation
-        let mut last_obs = LandmarkObservation::ZEROED;
         lm_s.drain_events().unwrap();
         while let Some(obs) = lm_s.receive().unwrap() {
-            last_obs = *obs;
             let detected = obs.status == u8::from(lodestar_msgs::LandmarkStatus::Detected);
             let e =
                 lodestar_orientation::step(&mut orientation, detected.then(|| obs.reduced()), 0.0);
             let h = obs.header;
             hd_p.publish_with(|m| {
                 m.set_theta(e.theta_rad, e.delta_rad);
+                m.set_landmark(&obs);
                 m.header = lodestar_msgs::Header::derive_from(&h, i, NodeRole::Orientation, now);
             })
             .unwrap();
@@ -108,7 +105,7 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
         hd_s.drain_events().unwrap();
         while let Some(h) = hd_s.receive().unwrap() {
             let h: HeadingEstimate = *h;
-            let c = lodestar_controller::step(&mut control, &ct_cfg, &last_obs, &h, 0.0).unwrap_or(
+            let c = lodestar_controller::step(&mut control, &ct_cfg, &h, 0.0).unwrap_or(
                 VelocityCommand::zero(h.header, lodestar_msgs::CommandMode::Stopped),
             );
             cmd_p

@@ -641,7 +641,7 @@ source = "geometric"
 [[process]]
 id = "controller"
 binary = "lodestar-controller"
-subscribes = ["lodestar/landmarks/detections", "lodestar/orientation/estimate", "lodestar/plan/trajectory", "lodestar/mission/status"]
+subscribes = ["lodestar/orientation/estimate", "lodestar/plan/trajectory", "lodestar/mission/status"]
 publishes = ["lodestar/control/wheel_cmd"]
 {c3}[process.params]
 watchdog_periods = 3

@@ -1,16 +1,14 @@
 //! # lodestar-controller
 //!
 //! The primitive executor (paper Section 7, `lodestar_algo::control`): for every heading estimate
-//! (`lodestar/orientation/estimate`) and the landmark observation it derives from
-//! (`lodestar/landmarks/detections`, same source stamp), one velocity command
-//! (`lodestar/control/wheel_cmd`), derived from the estimate (so its hops trace the whole path).
-//! Only the estimates wake it: the observations are read without a listener
-//! (`lodestar_node::Reader`) on the estimate's wake-up, one wake-up per control cycle.
+//! (`lodestar/orientation/estimate`, which carries the landmark reading it derives from), one
+//! velocity command (`lodestar/control/wheel_cmd`), derived from the estimate (so its hops trace
+//! the whole path): one wake-up per control cycle.
 //! The references are rebuilt from the plan (`lodestar/plan/trajectory`: its primitives and the
 //! first reading), bit-identical to the supervisor's and the in-process runner's.
 //!
-//! - Before the plan: a detected observation waits for it (the supervisor plans from that very
-//!   reading); otherwise zero (`Stopped`).
+//! - Before the plan: an estimate with a detected reading waits for it (the supervisor plans
+//!   from that very reading); otherwise zero (`Stopped`).
 //! - **Watchdog**: no estimate for `watchdog_periods` control periods (WaitSet deadline) → zero
 //!   (`Stale`), every period while it lasts.
 //! - Mission aborted (`lodestar/mission/status`) → zero (`Aborted`) from then on.
@@ -34,13 +32,12 @@ use lodestar_algo::geometry::{Pose, Reduced, reduced_to_world};
 use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates, estimated_pose};
 use lodestar_msgs::convert::reduced_from_body;
 use lodestar_msgs::{
-    CommandMode, HeadingEstimate, LandmarkObservation, LandmarkStatus, MissionState, MissionStatus,
-    NO_PRIMITIVE, NodeRole, Plan, PrimitiveKind, VelocityCommand, topics,
+    CommandMode, HeadingEstimate, MissionState, MissionStatus, NO_PRIMITIVE, NodeRole, Plan,
+    PrimitiveKind, VelocityCommand, topics,
 };
 use lodestar_node::config::{ConfigError, ServiceConfig, non_negative, positive};
 use lodestar_node::{
-    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Reader, Shutdown, Stamp,
-    waitloop,
+    Clock, Ctx, Flow, Inbox, LoopExit, NodeEnv, NodeError, Outbox, Shutdown, Stamp, waitloop,
 };
 use serde::Deserialize;
 use std::time::Duration;
@@ -210,17 +207,16 @@ impl State {
     }
 }
 
-/// The command for one (observation, estimate) pair; `None` = wait for the plan.
+/// The command for one estimate and the reading it carries; `None` = wait for the plan.
 pub fn step(
     state: &mut State,
     cfg: &Config,
-    obs: &LandmarkObservation,
     heading: &HeadingEstimate,
     t_s: f64,
 ) -> Option<VelocityCommand> {
     let mut c = VelocityCommand::zero(heading.header, CommandMode::Stopped);
     c.plan_id = state.plan_id;
-    let detected = obs.status == u8::from(LandmarkStatus::Detected);
+    let detected = heading.landmark_detected();
     if state.aborted {
         c.mode = CommandMode::Aborted.into();
         return Some(c);
@@ -229,7 +225,7 @@ pub fn step(
         return if detected { None } else { Some(c) };
     };
     let o = Observation {
-        reading: obs.reduced(),
+        reading: reduced_from_body(heading.landmark_x_m, heading.landmark_y_m),
         theta_hat_rad: heading.theta_rad(),
         t_s,
         valid: detected,
@@ -261,56 +257,29 @@ pub fn step(
     Some(c)
 }
 
-/// The last 8 landmark observations, by sequence number (no allocation): the estimates are
-/// matched to the observation they derive from by source stamp.
-#[derive(Default)]
-struct Recent([Option<LandmarkObservation>; 8]);
-
-impl Recent {
-    /// Stores every observation received since the last call.
-    fn take(&mut self, from: &Reader<LandmarkObservation>) -> Result<(), NodeError> {
-        from.for_each(|o| {
-            let slot = (o.header.seq % self.0.len() as u64) as usize;
-            self.0[slot] = Some(*o);
-        })?;
-        Ok(())
-    }
-
-    /// The observation with this source stamp, if still held.
-    fn find(&self, stamp_ns: u64) -> Option<LandmarkObservation> {
-        self.0
-            .iter()
-            .flatten()
-            .find(|o| o.header.source_stamp_ns == stamp_ns)
-            .copied()
-    }
-}
-
 /// Runs the controller until a signal or the shutdown event.
 pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeError> {
-    // The observations are read when the estimate derived from each one wakes this process
-    // (it is always published before that estimate): no wake-up of their own.
-    let landmarks: Reader<LandmarkObservation> = ctx.read(&topics::LANDMARK)?;
     let headings: Inbox<HeadingEstimate> = ctx.subscribe(&topics::HEADING)?;
     let plans: Inbox<Plan> = ctx.subscribe(&topics::PLAN)?;
     let status: Inbox<MissionStatus> = ctx.subscribe(&topics::MISSION_STATUS)?;
     let mut out: Outbox<VelocityCommand> = ctx.publish(&topics::COMMAND, NodeRole::Control)?;
     let ws = ctx.waitset()?;
     let attach_err = |e| NodeError::setup("waitset attachment", e);
-    let g_h = ws
-        .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
+    // The loop calls back in attachment order: on a wake-up that brings several inputs, the
+    // status and the plan come before the estimates.
+    let g_s = ws
+        .attach_notification(status.listener())
         .map_err(attach_err)?;
-    let _g_p = ws
+    let g_p = ws
         .attach_notification(plans.listener())
         .map_err(attach_err)?;
-    let _g_s = ws
-        .attach_notification(status.listener())
+    let g_h = ws
+        .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
         .map_err(attach_err)?;
     ctx.ready()?;
     let env = &ctx.env;
     let clock = &ctx.clock;
     let mut state = State::default();
-    let mut recent = Recent::default();
     let mut pending: Option<HeadingEstimate> = None;
     let mut stale_reported = false;
     // Wall-clock time of the last estimate received (the deadline is wall-clock too). The
@@ -320,9 +289,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let watchdog_ns = (cfg.watchdog_s * 1e9) as u64;
 
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
-        // Every wake-up takes every input's samples: status and plan first, then observations,
-        // then the estimates that trigger commands (the wait loop has taken the events).
-        while let Some(s) = status.receive()? {
+        // Each input is read on its own event (the wait loop has taken the events): status and
+        // plan first, then the estimates that trigger commands.
+        let (on_status, on_plan) = (id.has_event_from(&g_s), id.has_event_from(&g_p));
+        while on_status && let Some(s) = status.receive()? {
             if s.state() == Ok(MissionState::Aborted) && !state.aborted {
                 tracing::warn!("mission aborted: zero velocity from now on");
                 state.aborted = true;
@@ -334,15 +304,14 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 }
             }
         }
-        while let Some(p) = plans.receive()? {
+        while on_plan && let Some(p) = plans.receive()? {
             if p.plan_id == state.plan_id {
                 continue;
             }
             // A corrective plan starts at the held estimate (replanning).
             let corrective = match (state.exec.is_some(), &pending) {
                 (true, Some(h)) if state.awaiting == Some(p.start_stamp_ns) => {
-                    let reading = recent.find(p.start_stamp_ns).map(|o| o.reduced());
-                    match reading {
+                    match h.landmark_reduced() {
                         Some(r) => Some((r, h.theta_rad())),
                         None => {
                             tracing::error!("corrective plan without its reading: ignored");
@@ -387,15 +356,15 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 Err(e) => tracing::error!("unusable plan: {e}"),
             }
         }
-        recent.take(&landmarks)?;
-        // The estimate waiting for the plan first, then the new ones (no allocation). While a
-        // verdict is awaited (replanning) every estimate waits.
-        let mut first = if state.awaiting.is_none() {
+        // The estimates: on their event, and after a status or a plan (the estimate waiting for
+        // the plan). The deadline's call only runs the watchdog below.
+        let on_estimate = on_status || on_plan || id.has_event_from(&g_h);
+        let mut first = if on_estimate && state.awaiting.is_none() {
             pending.take()
         } else {
             None
         };
-        while state.awaiting.is_none() {
+        while on_estimate && state.awaiting.is_none() {
             let h = match first.take() {
                 Some(h) => h,
                 None => match headings.receive()? {
@@ -407,26 +376,8 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 },
             };
             let stamp = h.header.source_stamp_ns;
-            let mut obs = recent.find(stamp);
-            if obs.is_none() {
-                // The observation may have arrived after the drain above (it always reaches
-                // this process before the estimate derived from it is published): drain again.
-                recent.take(&landmarks)?;
-                obs = recent.find(stamp);
-            }
-            let Some(obs) = obs else {
-                tracing::warn!(stamp, "estimate without its observation: zero");
-                clock.observe(stamp);
-                let c = VelocityCommand::zero(h.header, CommandMode::Stopped);
-                out.send(Stamp::Derived(&h.header), clock.now_ns(), |s| {
-                    let hd = s.header;
-                    *s = c;
-                    s.header = hd;
-                })?;
-                continue;
-            };
             let t = env.time_s(stamp, state.plan_start_ns);
-            match step(&mut state, &cfg, &obs, &h, t) {
+            match step(&mut state, &cfg, &h, t) {
                 None => {
                     pending = Some(h);
                     break;
@@ -445,9 +396,11 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 }
             }
         }
-        let stale = last_heading_wall_ns
-            .is_none_or(|t| lodestar_msgs::monotonic_now_ns().saturating_sub(t) >= watchdog_ns);
-        if id.has_missed_deadline(&g_h) && stale {
+        let stale = || {
+            last_heading_wall_ns
+                .is_none_or(|t| lodestar_msgs::monotonic_now_ns().saturating_sub(t) >= watchdog_ns)
+        };
+        if id.has_missed_deadline(&g_h) && stale() {
             if !stale_reported && state.exec.is_some() {
                 tracing::warn!(
                     "no heading estimate for {:.0} ms: zero velocity",
@@ -469,7 +422,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use lodestar_msgs::Sample;
+    use lodestar_msgs::{LandmarkObservation, LandmarkStatus, Sample};
 
     /// Plan 1: one straight line of `distance_m`, landmark at (2, 1).
     fn translate_plan(distance_m: f64) -> Plan {
@@ -495,19 +448,17 @@ mod tests {
         obs.y_m = 1.0;
         let mut h = HeadingEstimate::ZEROED;
         h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
-        assert!(
-            step(&mut s, &cfg, &obs, &h, 0.0).is_none(),
-            "waits for the plan"
-        );
+        h.set_landmark(&obs);
+        assert!(step(&mut s, &cfg, &h, 0.0).is_none(), "waits for the plan");
         let plan = translate_plan(1.0);
         s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
-        let c = step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
+        let c = step(&mut s, &cfg, &h, 0.0).unwrap();
         assert_eq!(c.mode, u8::from(CommandMode::Tracking));
         assert_eq!(c.primitive_index, 0);
-        let c = step(&mut s, &cfg, &obs, &h, 0.5).unwrap();
+        let c = step(&mut s, &cfg, &h, 0.5).unwrap();
         assert!(c.v_m_s > 0.0, "drives forward: {}", c.v_m_s);
         s.aborted = true;
-        let c = step(&mut s, &cfg, &obs, &h, 0.6).unwrap();
+        let c = step(&mut s, &cfg, &h, 0.6).unwrap();
         assert_eq!((c.v_m_s, c.mode), (0.0, u8::from(CommandMode::Aborted)));
     }
 
@@ -526,12 +477,13 @@ mod tests {
         obs.y_m = 1.0;
         let mut h = HeadingEstimate::ZEROED;
         h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
+        h.set_landmark(&obs);
         h.header.source_stamp_ns = 42;
         let plan = translate_plan(0.001);
         s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
         // Far past τ and the settle time: the executor is done.
-        step(&mut s, &cfg, &obs, &h, 0.0).unwrap();
-        let c = step(&mut s, &cfg, &obs, &h, 100.0).unwrap();
+        step(&mut s, &cfg, &h, 0.0).unwrap();
+        let c = step(&mut s, &cfg, &h, 100.0).unwrap();
         assert_eq!(c.mode, u8::from(CommandMode::Stale));
         assert_eq!((c.primitive_index, c.v_m_s), (1, 0.0));
         assert_eq!(s.awaiting, Some(42));
@@ -546,7 +498,7 @@ mod tests {
         assert_eq!((refs.len(), refs.as_slice()[0].amount), (1, 0.001));
         // Once the mission is done, the end is a plain stop.
         s.done = true;
-        let c = step(&mut s, &cfg, &obs, &h, 101.0).unwrap();
+        let c = step(&mut s, &cfg, &h, 101.0).unwrap();
         assert_eq!(c.mode, u8::from(CommandMode::Stopped));
     }
 }
@@ -554,7 +506,7 @@ mod tests {
 #[cfg(test)]
 mod process_tests {
     use super::*;
-    use lodestar_msgs::PrimitiveRef;
+    use lodestar_msgs::{LandmarkStatus, PrimitiveRef};
     use lodestar_node::port::Bell;
 
     /// The controller in a thread, fed by this test in a fresh domain: one command per
@@ -576,8 +528,6 @@ mod process_tests {
         tenv.domain = d2;
         let ctx = Ctx::new(tenv).unwrap();
         let mut plans: Outbox<Plan> = ctx.publish(&topics::PLAN, NodeRole::Plan).unwrap();
-        let mut obs_out: Outbox<LandmarkObservation> =
-            ctx.publish(&topics::LANDMARK, NodeRole::Landmarks).unwrap();
         let mut head_out: Outbox<HeadingEstimate> = ctx
             .publish(&topics::HEADING, NodeRole::Orientation)
             .unwrap();
@@ -601,16 +551,11 @@ mod process_tests {
         let mut got = Vec::new();
         for _ in 0..5 {
             let now = lodestar_msgs::monotonic_now_ns();
-            let h = obs_out
-                .send(Stamp::Source(now), now, |o| {
-                    o.status = LandmarkStatus::Detected.into();
-                    o.x_m = 2.0;
-                    o.y_m = 1.0;
-                })
-                .unwrap();
             head_out
-                .send(Stamp::Derived(&h), now, |e| {
-                    e.set_theta(std::f64::consts::FRAC_PI_2, 0.0)
+                .send(Stamp::Source(now), now, |e| {
+                    e.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
+                    e.landmark_status = LandmarkStatus::Detected.into();
+                    (e.landmark_x_m, e.landmark_y_m) = (2.0, 1.0);
                 })
                 .unwrap();
             last_ns = now;
@@ -636,7 +581,7 @@ mod process_tests {
             (200.0..=300.0).contains(&after_ms),
             "zero {after_ms:.1} ms after the last estimate (3 periods = 240 ms)"
         );
-        drop((plans, obs_out, head_out, cmds, stop, ctx));
+        drop((plans, head_out, cmds, stop, ctx));
         domain.remove_all();
     }
 }

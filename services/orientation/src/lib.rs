@@ -2,8 +2,9 @@
 //!
 //! The θ estimator (paper Section 6.1): one heading estimate (`lodestar/orientation/estimate`)
 //! per landmark observation (`lodestar/landmarks/detections`), derived from it (same source
-//! stamp). `source = "geometric"` (default) uses the landmark readings; `source = "odometry"` the
-//! odometry's heading (`lodestar/motor/odometry`, the newest sample at or before the
+//! stamp) and carrying its reading (status and centre), so that the controller gets the pair in
+//! one sample. `source = "geometric"` (default) uses the landmark readings; `source =
+//! "odometry"` the odometry's heading (`lodestar/motor/odometry`, the newest sample at or before the
 //! observation's stamp); `source = "fused"` both (`lodestar_algo::estimator::FusedEstimator`,
 //! issue 8 §2: the geometric increments weighed against the odometry's by a small Kalman
 //! filter); `source = "window"` both, the odometry's whole pose
@@ -169,6 +170,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 let updates = state.updates;
                 out.send(Stamp::Derived(&obs.header), now, |h| {
                     h.set_theta(e.theta_rad, e.delta_rad);
+                    h.set_landmark(&obs);
                     h.update_count = updates;
                     h.source = source.into();
                     h.quality = e.quality.into();

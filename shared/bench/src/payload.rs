@@ -1,9 +1,9 @@
 //! The samples a benchmark chain carries, and their bincode wire format for the UDS transport.
 //!
 //! A chain is the graph's data path: `scan` publishes [`Scan`]s, `landmarks` turns each into a
-//! [`LandmarkObservation`], `orientation` into a [`HeadingWithObservation`] (the
-//! [`HeadingEstimate`] plus the observation it derives from: what the controller needs, in one
-//! message per hop), `control` into a [`VelocityCommand`], any later relay forwards the command.
+//! [`LandmarkObservation`], `orientation` into a [`HeadingEstimate`] (which carries the reading
+//! it derives from: what the controller needs, in one message per hop), `control` into a
+//! [`VelocityCommand`], any later relay forwards the command.
 //! The work each stage does on its input is the real service's ([`crate::work`]); this module
 //! only defines the samples and how they travel.
 //!
@@ -14,10 +14,9 @@
 //! `#[derive(Encode, Decode)]` on a mirror struct would emit, without building the mirror.
 //! Only the meaningful part is sent: the header's `hop_count` hops and a scan's `beam_count`
 //! beams as three length-prefixed sequences, so a 256-beam scan is ~2.5 KB on the wire and a
-//! 2048-beam scan ~18.7 KB; a [`HeadingWithObservation`] is the two samples' encodings one
-//! after the other. Decoding writes straight into a reused sample (no allocation per message)
-//! and rejects anything inconsistent (too many hops or beams, trailing bytes) with an error
-//! instead of panicking.
+//! 2048-beam scan ~18.7 KB. Decoding writes straight into a reused sample (no allocation per
+//! message) and rejects anything inconsistent (too many hops or beams, trailing bytes) with an
+//! error instead of panicking.
 
 use bincode::de::{Decode, Decoder};
 use bincode::enc::{Encode, Encoder};
@@ -43,7 +42,7 @@ pub enum Kind {
     Scan,
     /// [`LandmarkObservation`].
     Landmark,
-    /// [`HeadingWithObservation`].
+    /// [`HeadingEstimate`].
     Heading,
     /// [`VelocityCommand`].
     Command,
@@ -98,56 +97,6 @@ macro_rules! msg_payload {
             lodestar_msgs::loan_zeroed(publisher)
         }
     };
-}
-
-/// What the orientation stage sends the control stage: the heading estimate and the landmark
-/// observation it derives from, in one message.
-///
-/// In the graph the controller is woken by the estimate only and reads the observation of the
-/// same source stamp from shared memory (`lodestar_node::Reader`); a conventional design sends
-/// what the next stage needs in one message per hop, so the chain does that, on every transport.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("lodestar-bench.HeadingWithObservation.v1")]
-pub struct HeadingWithObservation {
-    /// The estimate; its header is the message's.
-    pub heading: HeadingEstimate,
-    /// The observation the estimate derives from (its own header included).
-    pub observation: LandmarkObservation,
-}
-
-const _: () = assert!(core::mem::offset_of!(HeadingWithObservation, heading) == 0);
-
-impl Payload for HeadingWithObservation {
-    const ZERO: Self = HeadingWithObservation {
-        heading: <HeadingEstimate as Sample>::ZEROED,
-        observation: <LandmarkObservation as Sample>::ZEROED,
-    };
-
-    fn header(&self) -> &Header {
-        &self.heading.header
-    }
-
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.heading.header
-    }
-
-    fn encode_wire<E: Encoder>(&self, e: &mut E) -> Result<(), EncodeError> {
-        self.heading.encode_wire(e)?;
-        self.observation.encode_wire(e)
-    }
-
-    fn decode_wire<D: Decoder<Context = ()>>(&mut self, d: &mut D) -> Result<(), DecodeError> {
-        self.heading.decode_wire(d)?;
-        self.observation.decode_wire(d)
-    }
-
-    fn loan_zeroed<S: Service>(
-        publisher: &iceoryx2::port::publisher::Publisher<S, Self, ()>,
-    ) -> Result<SampleMut<S, Self, ()>, iceoryx2::port::LoanError> {
-        // 352 bytes: written through a stack value (the big samples are zeroed in place).
-        Ok(publisher.loan_uninit()?.write_payload(Self::ZERO))
-    }
 }
 
 /// Encodes `sample` into `buf`; returns the length.
@@ -347,9 +296,12 @@ impl Payload for HeadingEstimate {
         (
             self.yaw_rad,
             self.delta_yaw_rad,
+            self.landmark_x_m,
+            self.landmark_y_m,
             self.update_count,
             self.source,
             self.quality,
+            self.landmark_status,
         )
             .encode(e)
     }
@@ -359,9 +311,12 @@ impl Payload for HeadingEstimate {
         (
             self.yaw_rad,
             self.delta_yaw_rad,
+            self.landmark_x_m,
+            self.landmark_y_m,
             self.update_count,
             self.source,
             self.quality,
+            self.landmark_status,
         ) = Decode::decode(d)?;
         Ok(())
     }
@@ -470,15 +425,8 @@ mod tests {
         hd.header = Header::derive_from(&h, 3, NodeRole::Orientation, 10);
         hd.yaw_rad = 0.5;
         hd.update_count = 7;
+        hd.set_landmark(&l);
         assert_eq!(round_trip(&hd).0, hd);
-        let both = HeadingWithObservation {
-            heading: hd,
-            observation: l,
-        };
-        let (out, n) = round_trip(&both);
-        assert_eq!(out, both);
-        assert_eq!(out.header(), &hd.header);
-        assert_eq!(n, round_trip(&hd).1 + round_trip(&l).1);
         let mut c = VelocityCommand::ZEROED;
         c.header = h;
         c.v_m_s = 0.3;
@@ -497,9 +445,9 @@ mod tests {
         let n = encode_into(&c, &mut buf).unwrap();
         assert!(decode_into(&buf[..n + 1], &mut c).is_err()); // trailing byte
         assert!(decode_into(&buf[..n - 1], &mut c).is_err()); // truncated
-        let mut both = HeadingWithObservation::ZERO;
-        let n = encode_into(&both, &mut buf).unwrap();
-        assert!(decode_into(&buf[..n - 1], &mut both).is_err()); // the observation cut short
+        let mut hd = HeadingEstimate::ZEROED;
+        let n = encode_into(&hd, &mut buf).unwrap();
+        assert!(decode_into(&buf[..n - 1], &mut hd).is_err()); // the reading cut short
         let s = sweep(10);
         let mut small = [0u8; 16];
         assert!(encode_into(&*s, &mut small).is_err());

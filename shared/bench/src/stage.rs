@@ -22,10 +22,11 @@
 //! itself never touches these pipes.
 
 use crate::config::Transport;
-use crate::payload::{HeadingWithObservation, Kind, Payload};
+use crate::payload::{Kind, Payload};
 use crate::work::{ControlWork, LandmarksWork, OrientationWork, WorkError};
 use lodestar_msgs::{
-    Header, LandmarkObservation, MAX_HOPS, NodeRole, Scan, VelocityCommand, monotonic_now_ns,
+    Header, HeadingEstimate, LandmarkObservation, MAX_HOPS, NodeRole, Scan, VelocityCommand,
+    monotonic_now_ns,
 };
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Read, Write};
@@ -352,15 +353,15 @@ impl Relay<Scan, LandmarkObservation> for LandmarksWork {
     }
 }
 
-impl Relay<LandmarkObservation, HeadingWithObservation> for OrientationWork {
-    fn work(&mut self, input: &LandmarkObservation, out: &mut HeadingWithObservation) {
-        self.on_observation_forward(input, out);
+impl Relay<LandmarkObservation, HeadingEstimate> for OrientationWork {
+    fn work(&mut self, input: &LandmarkObservation, out: &mut HeadingEstimate) {
+        self.on_observation(input, out);
     }
 }
 
-impl Relay<HeadingWithObservation, VelocityCommand> for ControlWork {
-    fn work(&mut self, input: &HeadingWithObservation, out: &mut VelocityCommand) {
-        self.on_estimate(&input.observation, &input.heading, out);
+impl Relay<HeadingEstimate, VelocityCommand> for ControlWork {
+    fn work(&mut self, input: &HeadingEstimate, out: &mut VelocityCommand) {
+        self.on_estimate(input, out);
     }
 }
 
@@ -425,7 +426,7 @@ pub fn dispatch<C: Consumers>(spec: &StageSpec, c: C) -> Result<StageReport, C::
         (Some(Kind::Command), Some(Kind::Command)) => c.relay(Forward),
         (Some(Kind::Scan), None) => c.sink::<Scan>(),
         (Some(Kind::Landmark), None) => c.sink::<LandmarkObservation>(),
-        (Some(Kind::Heading), None) => c.sink::<HeadingWithObservation>(),
+        (Some(Kind::Heading), None) => c.sink::<HeadingEstimate>(),
         (Some(Kind::Command), None) => c.sink::<VelocityCommand>(),
         (None, _) => Err(shape("a consumer without input").into()),
         (Some(_), Some(_)) => Err(shape("no relay for these samples").into()),

@@ -11,8 +11,7 @@
 //!   `lodestar_algo::laser::Scan`, `Tracker::update` (detector + tracking gate), then
 //!   `lodestar_landmarks::fill` into a real [`LandmarkObservation`];
 //! - **orientation** ([`OrientationWork`]): `lodestar_orientation::step` (`source =
-//!   "geometric"`) into a real [`HeadingEstimate`], sent on with the observation it derives from
-//!   ([`HeadingWithObservation`]);
+//!   "geometric"`) into a real [`HeadingEstimate`], which carries the reading it derives from;
 //! - **control** ([`ControlWork`]): the plan the supervisor makes from the first detected reading
 //!   and the graph's goal (`lodestar_supervisor::State::on_observation`: the Balkcom–Mason
 //!   planner and the references), rebuilt as the controller does
@@ -41,7 +40,6 @@
 //! - The services' clock bookkeeping (`Clock::observe`) and the supervisor's
 //!   `update_connections` per publish are iceoryx2/graph plumbing, not the stage's work.
 
-use crate::payload::HeadingWithObservation;
 use lodestar_algo::detector::tracker::Tracker;
 use lodestar_algo::geometry::Pose;
 use lodestar_algo::laser::Scan as AlgoScan;
@@ -177,19 +175,10 @@ impl OrientationWork {
             self.updates += 1;
         }
         out.set_theta(e.theta_rad, e.delta_rad);
+        out.set_landmark(obs);
         out.update_count = self.updates;
         out.source = self.source.into();
         out.quality = e.quality.into();
-    }
-
-    /// The orientation stage: the estimate, and the observation forwarded with it.
-    pub fn on_observation_forward(
-        &mut self,
-        obs: &LandmarkObservation,
-        out: &mut HeadingWithObservation,
-    ) {
-        self.on_observation(obs, &mut out.heading);
-        out.observation = *obs;
     }
 }
 
@@ -223,17 +212,12 @@ impl ControlWork {
         self.state.has_plan()
     }
 
-    /// One estimate and its observation in, the command's payload out (the header is the
-    /// caller's). The first detected reading makes the plan first (the supervisor's, rebuilt
+    /// One estimate (with the reading it carries) in, the command's payload out (the header is
+    /// the caller's). The first detected reading makes the plan first (the supervisor's, rebuilt
     /// as the controller rebuilds it), so no estimate waits for it.
-    pub fn on_estimate(
-        &mut self,
-        obs: &LandmarkObservation,
-        heading: &HeadingEstimate,
-        out: &mut VelocityCommand,
-    ) {
-        if !self.state.has_plan() && !self.state.is_aborted() && detected(obs) {
-            self.plan_from(obs);
+    pub fn on_estimate(&mut self, heading: &HeadingEstimate, out: &mut VelocityCommand) {
+        if !self.state.has_plan() && !self.state.is_aborted() && heading.landmark_detected() {
+            self.plan_from(heading);
         }
         let t = self
             .env
@@ -241,16 +225,21 @@ impl ControlWork {
         // The service's own step. `None` (a detected reading without a plan: only if planning
         // failed) would hold the estimate in the service; here it is the zero `Stopped` command,
         // so that the chain keeps one message per hop.
-        let c = lodestar_controller::step(&mut self.state, &self.cfg, obs, heading, t)
+        let c = lodestar_controller::step(&mut self.state, &self.cfg, heading, t)
             .unwrap_or_else(|| VelocityCommand::zero(heading.header, CommandMode::Stopped));
         let h = out.header;
         *out = c;
         out.header = h;
     }
 
-    /// The supervisor's plan from this reading, received as the controller receives it.
-    fn plan_from(&mut self, obs: &LandmarkObservation) {
-        let actions = self.planner.on_observation(obs);
+    /// The supervisor's plan from the estimate's reading (the observation the supervisor
+    /// receives: same stamps, same centre), received as the controller receives it.
+    fn plan_from(&mut self, heading: &HeadingEstimate) {
+        let mut obs = LandmarkObservation::ZEROED;
+        obs.header = heading.header;
+        obs.status = heading.landmark_status;
+        (obs.x_m, obs.y_m) = (heading.landmark_x_m, heading.landmark_y_m);
+        let actions = self.planner.on_observation(&obs);
         if self.planner.state == MissionState::Aborted {
             // The mission status would say so: the controller commands `Aborted` from then on.
             self.state.abort();
@@ -341,7 +330,7 @@ mod tests {
         sv: SupervisorWork,
         scan: Box<Scan>,
         obs: LandmarkObservation,
-        est: HeadingWithObservation,
+        est: HeadingEstimate,
         cmd: VelocityCommand,
     }
 
@@ -354,7 +343,7 @@ mod tests {
                 sv: SupervisorWork::new().unwrap(),
                 scan: bench_scan(beams),
                 obs: LandmarkObservation::ZEROED,
-                est: <HeadingWithObservation as crate::payload::Payload>::ZERO,
+                est: HeadingEstimate::ZEROED,
                 cmd: VelocityCommand::ZEROED,
             }
         }
@@ -366,15 +355,12 @@ mod tests {
             self.obs.header = Header::derive_from(&self.scan.header, seq, NodeRole::Landmarks, t);
             self.lm.on_scan(&self.scan, &mut self.obs);
             self.sv.on_observation(&self.obs);
-            self.est = <HeadingWithObservation as crate::payload::Payload>::ZERO;
-            self.est.heading.header =
-                Header::derive_from(&self.obs.header, seq, NodeRole::Orientation, t);
-            self.or.on_observation_forward(&self.obs, &mut self.est);
+            self.est = HeadingEstimate::ZEROED;
+            self.est.header = Header::derive_from(&self.obs.header, seq, NodeRole::Orientation, t);
+            self.or.on_observation(&self.obs, &mut self.est);
             self.cmd = VelocityCommand::ZEROED;
-            self.cmd.header =
-                Header::derive_from(&self.est.heading.header, seq, NodeRole::Control, t);
-            self.ct
-                .on_estimate(&self.est.observation, &self.est.heading, &mut self.cmd);
+            self.cmd.header = Header::derive_from(&self.est.header, seq, NodeRole::Control, t);
+            self.ct.on_estimate(&self.est, &mut self.cmd);
             self.sv.on_command(&self.cmd);
         }
     }
@@ -395,13 +381,16 @@ mod tests {
                 (p.obs.x_m, p.obs.y_m)
             );
             assert!(p.obs.beam_count > 0 && p.obs.radius_m == 0.1);
-            assert_eq!(p.est.observation, p.obs);
-            assert_eq!(p.est.heading.update_count, 50);
-            assert!(
-                p.est.heading.yaw_rad.abs() < 1e-6,
-                "{}",
-                p.est.heading.yaw_rad
+            assert_eq!(
+                (
+                    p.est.landmark_x_m,
+                    p.est.landmark_y_m,
+                    p.est.landmark_status
+                ),
+                (p.obs.x_m, p.obs.y_m, p.obs.status)
             );
+            assert_eq!(p.est.update_count, 50);
+            assert!(p.est.yaw_rad.abs() < 1e-6, "{}", p.est.yaw_rad);
             assert!(p.ct.has_plan());
             assert_eq!(p.cmd.plan_id, 1);
             assert_eq!(p.cmd.mode, u8::from(CommandMode::Tracking));
@@ -424,10 +413,11 @@ mod tests {
         let mut h = HeadingEstimate::ZEROED;
         h.header = Header::source(7, NodeRole::Orientation, 5, 6);
         h.set_theta(core::f64::consts::FRAC_PI_2, 0.0);
-        let want = lodestar_controller::step(&mut real, &cfg, &obs, &h, 0.0).unwrap();
+        h.set_landmark(&obs);
+        let want = lodestar_controller::step(&mut real, &cfg, &h, 0.0).unwrap();
         let mut got = VelocityCommand::ZEROED;
         got.header = h.header;
-        ours.on_estimate(&obs, &h, &mut got);
+        ours.on_estimate(&h, &mut got);
         assert_eq!(got, want);
         assert!(!ours.has_plan());
     }

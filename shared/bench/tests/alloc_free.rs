@@ -5,14 +5,14 @@
 //! every message — for many samples after a warm-up (which includes the one-time planning), and
 //! asserts that nothing allocates.
 
-use lodestar_bench::payload::{
-    HeadingWithObservation, MAX_WIRE_BYTES, Payload, decode_into, encode_into,
-};
+use lodestar_bench::payload::{MAX_WIRE_BYTES, Payload, decode_into, encode_into};
 use lodestar_bench::stage::{Relay, relay};
 use lodestar_bench::work::{
     ControlWork, LandmarksWork, OrientationWork, SupervisorWork, bench_scan,
 };
-use lodestar_msgs::{Header, LandmarkObservation, NodeRole, Scan, VelocityCommand};
+use lodestar_msgs::{
+    Header, HeadingEstimate, LandmarkObservation, NodeRole, Scan, VelocityCommand,
+};
 use lodestar_testkit::{CountingAlloc, allocations};
 
 #[global_allocator]
@@ -28,8 +28,8 @@ struct Chain {
     scan_in: Box<Scan>,
     obs: Box<LandmarkObservation>,
     obs_in: Box<LandmarkObservation>,
-    est: Box<HeadingWithObservation>,
-    est_in: Box<HeadingWithObservation>,
+    est: Box<HeadingEstimate>,
+    est_in: Box<HeadingEstimate>,
     cmd: Box<VelocityCommand>,
     cmd_in: Box<VelocityCommand>,
     wire: Vec<u8>,
@@ -52,8 +52,8 @@ impl Chain {
             scan_in: bench_scan(1),
             obs: Box::new(LandmarkObservation::ZERO),
             obs_in: Box::new(LandmarkObservation::ZERO),
-            est: Box::new(HeadingWithObservation::ZERO),
-            est_in: Box::new(HeadingWithObservation::ZERO),
+            est: Box::new(HeadingEstimate::ZERO),
+            est_in: Box::new(HeadingEstimate::ZERO),
             cmd: Box::new(VelocityCommand::ZERO),
             cmd_in: Box::new(VelocityCommand::ZERO),
             wire: vec![0u8; MAX_WIRE_BYTES],

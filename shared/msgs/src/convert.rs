@@ -257,6 +257,13 @@ impl HeadingEstimate {
         self.yaw_rad = yaw_from_theta(theta_rad);
         self.delta_yaw_rad = delta_theta_rad;
     }
+
+    /// The reading the estimate derives from, reduced space (as
+    /// [`LandmarkObservation::reduced`] of that observation); `None` unless it is a detection.
+    pub fn landmark_reduced(&self) -> Option<Reduced> {
+        self.landmark_detected()
+            .then(|| reduced_from_body(self.landmark_x_m, self.landmark_y_m))
+    }
 }
 
 impl PrimitiveRef {
@@ -438,6 +445,12 @@ mod tests {
         h.set_theta(1.0, 0.1);
         assert!(close(h.theta_rad(), 1.0));
         assert_eq!(h.delta_yaw_rad, 0.1);
+        assert_eq!(h.landmark_reduced(), None);
+        let mut o = LandmarkObservation::ZEROED;
+        o.status = crate::LandmarkStatus::Detected.into();
+        o.set_reduced(Reduced::new(0.3, 2.0));
+        h.set_landmark(&o);
+        assert_eq!(h.landmark_reduced(), Some(o.reduced()));
 
         let mut plan = Plan::ZEROED;
         plan.set_landmark_world(World::new(-0.5, 2.0));

@@ -125,10 +125,13 @@ fn heading() -> HeadingEstimate {
         header: header(2, NodeRole::Orientation),
         yaw_rad: 0.3,
         delta_yaw_rad: 0.01,
+        landmark_x_m: 2.0,
+        landmark_y_m: -0.5,
         update_count: 30,
         source: HeadingSource::Geometric.into(),
         quality: HeadingQuality::Good.into(),
-        reserved: [0; 2],
+        landmark_status: LandmarkStatus::Detected.into(),
+        reserved: 0,
     }
 }
 
@@ -465,33 +468,33 @@ fn an_event_deadline_can_be_set_by_the_caller() {
 /// different layout version must not connect.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("lodestar.HeadingEstimate.v2")]
-struct HeadingV2 {
-    words: [u64; 22],
+#[type_name("lodestar.HeadingEstimate.v3")]
+struct HeadingV3 {
+    words: [u64; 24],
 }
 
 #[test]
 fn a_bumped_type_version_does_not_connect() {
-    const _: () = assert!(size_of::<HeadingV2>() == size_of::<HeadingEstimate>());
+    const _: () = assert!(size_of::<HeadingV3>() == size_of::<HeadingEstimate>());
     let d = Domain::new("version");
     let node = d.node::<local::Service>();
-    let _v1 = topics::HEADING.open(&node).unwrap();
+    let _v2 = topics::HEADING.open(&node).unwrap();
     let name = topics::HEADING.service_name().unwrap();
-    let v2 = node
+    let v3 = node
         .service_builder(&name)
-        .publish_subscribe::<HeadingV2>()
+        .publish_subscribe::<HeadingV3>()
         .open_or_create();
     use iceoryx2::service::builder::publish_subscribe::{
         PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
     };
     assert_eq!(
-        v2.err(),
+        v3.err(),
         Some(
             PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
                 PublishSubscribeOpenError::IncompatibleTypes
             )
         ),
-        "a v2 peer must not connect to a v1 service"
+        "a v3 peer must not connect to a v2 service"
     );
 }
 
