@@ -11,11 +11,12 @@
 //! # Mechanism
 //! The thread blocks in one `FUTEX_WAIT` on its wake word ([`crate::wake`]), which every
 //! notifier of every attached listener bumps, with the time to the nearest deadline or tick as
-//! the timeout. Woken, it takes the wake-ups, then checks every attached listener without
-//! blocking (a few atomic operations each, no syscall) and calls back. Because the wake-ups are
-//! taken *before* the listeners are checked, a notify that lands during the check or the
-//! callbacks makes the next wait return at once: no wake-up is lost, and events coalesce (never
-//! assume one wake-up per sample).
+//! the timeout. Woken, it takes the wake-ups and the mask of the listeners notified since, then
+//! checks those listeners without blocking (a few atomic operations each, no syscall; the
+//! first pass checks them all) and calls back. Because the wake-ups are taken *before* the
+//! listeners are checked, a notify that lands during the check or the callbacks makes the next
+//! wait return at once: no wake-up is lost, and events coalesce (never assume one wake-up per
+//! sample).
 //!
 //! The same attachment API as iceoryx2's WaitSet (which needs file-descriptor events:
 //! [`crate::wake::Ipc`]'s are futexes), with the same deadline and interval semantics: a
@@ -100,10 +101,11 @@ impl Shutdown {
     }
 }
 
-/// What an attachment waits for.
+/// What an attachment waits for; a listener's with its bit of the wake word's `ready` mask (all
+/// bits: checked on every wake-up).
 enum Kind<'a> {
-    Notification(&'a Listener<Ipc>),
-    Deadline(&'a Listener<Ipc>, Duration),
+    Notification(&'a Listener<Ipc>, u64),
+    Deadline(&'a Listener<Ipc>, Duration, u64),
     Interval(Duration),
 }
 
@@ -158,6 +160,13 @@ impl<'a> WaitSet<'a> {
         })
     }
 
+    /// `listener`'s bit of the wake word's `ready` mask; all bits for a listener that joined
+    /// another wake word (made by another thread: then it is checked on every wake-up, and its
+    /// notifications wake that thread, see [`crate::wake`]).
+    fn mask_of(&self, listener: &Listener<Ipc>) -> u64 {
+        self.wake.mask_of(listener.id().value()).unwrap_or(u64::MAX)
+    }
+
     fn push(&self, k: Kind<'a>) -> Guard {
         let mut a = self.attachments.borrow_mut();
         a.push(k);
@@ -166,7 +175,7 @@ impl<'a> WaitSet<'a> {
 
     /// Calls back with [`AttachmentId::has_event_from`] when `listener` is notified.
     pub fn attach_notification(&self, listener: &'a Listener<Ipc>) -> Result<Guard, AttachError> {
-        Ok(self.push(Kind::Notification(listener)))
+        Ok(self.push(Kind::Notification(listener, self.mask_of(listener))))
     }
 
     /// Like [`WaitSet::attach_notification`], and with [`AttachmentId::has_missed_deadline`]
@@ -179,7 +188,7 @@ impl<'a> WaitSet<'a> {
         if deadline.is_zero() {
             return Err(AttachError("a deadline must be longer than zero"));
         }
-        Ok(self.push(Kind::Deadline(listener, deadline)))
+        Ok(self.push(Kind::Deadline(listener, deadline, self.mask_of(listener))))
     }
 
     /// Calls back with [`AttachmentId::has_event_from`] every `period` (once when several
@@ -240,10 +249,12 @@ where
     let mut due: Vec<Option<Instant>> = attachments
         .iter()
         .map(|k| match k {
-            Kind::Notification(_) => None,
-            Kind::Deadline(_, d) | Kind::Interval(d) => Some(start + *d),
+            Kind::Notification(..) => None,
+            Kind::Deadline(_, d, _) | Kind::Interval(d) => Some(start + *d),
         })
         .collect();
+    // The first pass checks every listener: events may predate the loop.
+    let mut first = true;
     let mut fired: Vec<AttachmentId> = Vec::with_capacity(attachments.len());
     loop {
         if shutdown.signals
@@ -256,7 +267,11 @@ where
             });
         }
         // Take the wake-ups first: a notify from here on makes the next wait return at once.
-        ws.wake.take();
+        let mut ready = ws.wake.take();
+        if first {
+            ready = u64::MAX;
+            first = false;
+        }
         if let Some(b) = &bell
             && b.take()?
         {
@@ -270,13 +285,13 @@ where
                 missed: false,
             };
             match kind {
-                Kind::Notification(l) => {
-                    if take_events(l)? {
+                Kind::Notification(l, mask) => {
+                    if ready & mask != 0 && take_events(l)? {
                         fired.push(event);
                     }
                 }
-                Kind::Deadline(l, d) => {
-                    if take_events(l)? {
+                Kind::Deadline(l, d, mask) => {
+                    if ready & mask != 0 && take_events(l)? {
                         fired.push(event);
                         due[index] = Some(now + *d);
                     } else if let Some(t) = due[index]
@@ -332,6 +347,117 @@ mod tests {
     use crate::{Ctx, NodeEnv};
     use lodestar_msgs::{HeadingEstimate, NodeRole, VelocityCommand, topics};
     use std::time::Duration;
+
+    /// Each listener of a loop has its own bit of the wake word's mask, and a loop with several
+    /// inputs, fed from another thread in an irregular order, sees the last sample of every
+    /// input: checking only the notified inputs leaves no event unnoticed (a lost one would stall
+    /// the loop until the stall interval fails the test).
+    #[test]
+    fn a_loop_with_several_inputs_checks_the_notified_ones_and_misses_none() {
+        use lodestar_msgs::{LandmarkObservation, MissionStatus};
+        const N: u64 = 3_000;
+        let env = NodeEnv::standalone("inputs");
+        let domain = env.domain.clone();
+        let ctx = Ctx::new(env).unwrap();
+        let a = ctx.subscribe::<VelocityCommand>(&topics::COMMAND).unwrap();
+        let b = ctx
+            .subscribe::<LandmarkObservation>(&topics::LANDMARK)
+            .unwrap();
+        let c = ctx
+            .subscribe::<MissionStatus>(&topics::MISSION_STATUS)
+            .unwrap();
+        let ws = ctx.waitset().unwrap();
+        let masks = [
+            ws.mask_of(a.listener()),
+            ws.mask_of(b.listener()),
+            ws.mask_of(c.listener()),
+        ];
+        for m in masks {
+            assert_eq!(m.count_ones(), 1, "a slot of its own: {m:#x}");
+        }
+        assert_eq!((masks[0] | masks[1] | masks[2]).count_ones(), 3);
+        let ga = ws.attach_notification(a.listener()).unwrap();
+        let gb = ws
+            .attach_deadline(b.listener(), Duration::from_secs(30))
+            .unwrap();
+        let gc = ws.attach_notification(c.listener()).unwrap();
+        let stall = ws.attach_interval(Duration::from_secs(10)).unwrap();
+        let mut fenv = NodeEnv::standalone("feeder");
+        fenv.domain = domain.clone();
+        let (tx, rx) = std::sync::mpsc::channel::<[u64; 3]>();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let feeder = std::thread::spawn(move || {
+            let ctx = Ctx::new(fenv).unwrap();
+            let mut pa = ctx.publish(&topics::COMMAND, NodeRole::Control).unwrap();
+            let mut pb = ctx.publish(&topics::LANDMARK, NodeRole::Landmarks).unwrap();
+            let mut pc = ctx
+                .publish(&topics::MISSION_STATUS, NodeRole::Mission)
+                .unwrap();
+            std::thread::sleep(Duration::from_millis(100)); // let the ports connect
+            let mut x = 12_345u64;
+            let mut sent = [0u64; 3];
+            for i in 0..N {
+                // An irregular order of inputs (a linear congruential sequence).
+                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                let k = ((x >> 33) % 3) as usize;
+                match k {
+                    0 => pa.send(Stamp::Source(i), 0, |_| {}).unwrap(),
+                    1 => pb.send(Stamp::Source(i), 0, |_| {}).unwrap(),
+                    _ => pc.send(Stamp::Source(i), 0, |_| {}).unwrap(),
+                };
+                sent[k] += 1;
+                if i % 97 == 0 {
+                    std::thread::yield_now();
+                }
+            }
+            tx.send(sent).unwrap();
+            // The publishers stay until the loop has seen their last samples.
+            let _ = done_rx.recv();
+            drop((pa, pb, pc, ctx));
+        });
+        // The next sequence number expected on each input (latest-value topics may drop
+        // samples when the loop falls behind; the last one always arrives).
+        let mut next = [0u64; 3];
+        let mut sent: Option<[u64; 3]> = None;
+        run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
+            assert!(!id.has_event_from(&stall), "stalled: {next:?} of {sent:?}");
+            assert!(
+                !id.has_missed_deadline(&gb),
+                "stalled: {next:?} of {sent:?}"
+            );
+            let mut take = |k: usize, seq: u64| {
+                assert!(seq >= next[k], "in order");
+                next[k] = seq + 1;
+            };
+            if id.has_event_from(&ga) {
+                a.for_each(|s| take(0, s.header.seq))?;
+            }
+            if id.has_event_from(&gb) {
+                b.for_each(|s| take(1, s.header.seq))?;
+            }
+            if id.has_event_from(&gc) {
+                c.for_each(|s| take(2, s.header.seq))?;
+            }
+            if sent.is_none() {
+                sent = rx.try_recv().ok();
+            }
+            Ok(if sent == Some(next) {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
+        })
+        .unwrap();
+        assert!(
+            next.iter().all(|&n| n > N / 6),
+            "every input was used: {next:?}"
+        );
+        done_tx.send(()).unwrap();
+        feeder.join().unwrap();
+        drop(ws);
+        drop((a, b, c, ctx));
+        domain.remove_all();
+    }
 
     /// Two threads ping-pong 20,000 samples over two topics, each blocked in its own loop:
     /// every sample is answered, in order, and no wait ever needs its (10 s) deadline — a lost

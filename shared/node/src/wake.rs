@@ -18,10 +18,14 @@
 //!   ([`thread_wake`]: a page `/dev/shm/<prefix>wake_<pid>_<n>`, created on first use, removed
 //!   when the thread's last listener and wait set of that domain are dropped). Its shared
 //!   management block records the word's file name.
+//! - Each listener of a thread has a **slot**, one of 64 bits of the wake word's `ready` mask
+//!   (the listeners after the 63rd share the last bit), also recorded in its management block.
 //! - A notifier, when it connects to a listener, maps that file; a notify is then
-//!   `pending += 1` and, only if the thread sleeps, `FUTEX_WAKE`.
+//!   `ready |= slot bit`, `pending += 1` and, only if the thread sleeps, `FUTEX_WAKE`.
 //! - The thread waits on the one word for all its inputs ([`crate::waitloop::WaitSet`]) with a
-//!   timeout (the nearest deadline or interval), then checks its listeners without blocking.
+//!   timeout (the nearest deadline or interval), then takes `pending` and the `ready` mask and
+//!   checks, without blocking, only the listeners whose bits are set: a wake-up costs the
+//!   inputs that were notified, not every input of the thread.
 //!
 //! So a process's listeners must be waited on by the thread that created them (every lodestar
 //! process creates its ports and runs its loop in one thread; helper threads only notify).
@@ -50,8 +54,8 @@ use iceoryx2_cal::event::{
 use iceoryx2_cal::named_concept::{NamedConceptPathHintRemoveError, NamedConceptRemoveError};
 use std::cell::RefCell;
 use std::ptr::NonNull;
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Arc, Weak};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, Weak};
 
 /// Where wake words live (as iceoryx2's shared memory).
 const SHM_DIR: &str = "/dev/shm";
@@ -67,16 +71,33 @@ struct WakeShared {
     pending: AtomicU32,
     /// Threads in (or about to enter) `FUTEX_WAIT` on `pending`.
     sleepers: AtomicU32,
+    /// The slots of the listeners notified since the last [`Wake::take`].
+    ready: AtomicU64,
 }
 
-// SAFETY: `WakeShared` is `#[repr(C)]` and made of two `AtomicU32`.
+// SAFETY: `WakeShared` is `#[repr(C)]` and made of two `AtomicU32` and an `AtomicU64`.
 unsafe impl AtomicsOnly for WakeShared {}
+
+/// Listener slots of a wake word: bits of its `ready` mask.
+pub const SLOTS: u32 = 64;
+/// The slot every listener beyond the first 63 of a thread shares.
+const SHARED_SLOT: u32 = SLOTS - 1;
+
+/// Which slots the creator's listeners hold (process-local, the creator's side only).
+#[derive(Debug, Default)]
+struct SlotTable {
+    /// Bit `k`: slot `k` is held (the shared slot is never marked).
+    used: u64,
+    /// (listener id, slot) of the live listeners.
+    by_listener: Vec<(u128, u32)>,
+}
 
 /// One thread's wake word in one domain (the creator), or a notifier's view of it.
 pub struct Wake {
     map: Mapping,
     name: String,
     owner: bool,
+    slots: Mutex<SlotTable>,
 }
 
 impl Debug for Wake {
@@ -122,6 +143,7 @@ impl Wake {
                     map,
                     name,
                     owner: true,
+                    slots: Mutex::default(),
                 }),
                 Err(e) => {
                     let _ = std::fs::remove_file(&path);
@@ -147,6 +169,7 @@ impl Wake {
             map: Mapping::new(&file, WAKE_FILE_LEN)?,
             name: name.to_string(),
             owner: false,
+            slots: Mutex::default(),
         })
     }
 
@@ -159,9 +182,56 @@ impl Wake {
         self.map.as_atomics()
     }
 
-    /// Wakes the thread: `pending += 1`, and `FUTEX_WAKE` only if it sleeps.
+    /// Gives listener `id` of this thread a slot: the lowest free one, or the shared last one
+    /// when the other 63 are held.
+    pub fn join(&self, id: u128) -> u32 {
+        let mut t = self.slots.lock().unwrap_or_else(|p| p.into_inner());
+        let free = !t.used & ((1u64 << SHARED_SLOT) - 1);
+        let slot = if free == 0 {
+            SHARED_SLOT
+        } else {
+            free.trailing_zeros()
+        };
+        if slot != SHARED_SLOT {
+            t.used |= 1 << slot;
+        }
+        t.by_listener.push((id, slot));
+        slot
+    }
+
+    /// Frees listener `id`'s slot (a dropped listener).
+    pub fn leave(&self, id: u128) {
+        let mut t = self.slots.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(k) = t.by_listener.iter().position(|&(l, _)| l == id) {
+            let (_, slot) = t.by_listener.swap_remove(k);
+            if slot != SHARED_SLOT {
+                t.used &= !(1 << slot);
+            }
+        }
+    }
+
+    /// The `ready` bit of listener `id` of this thread (by its iceoryx2 id), if it joined this
+    /// wake word.
+    pub fn mask_of(&self, id: u128) -> Option<u64> {
+        let t = self.slots.lock().unwrap_or_else(|p| p.into_inner());
+        t.by_listener
+            .iter()
+            .find(|&&(l, _)| l == id)
+            .map(|&(_, slot)| 1u64 << slot)
+    }
+
+    /// Wakes the thread for no listener in particular (`pending += 1`, `FUTEX_WAKE` only if it
+    /// sleeps): a ring that [`Wake::take`] reports with an empty mask.
     pub fn notify(&self) -> std::io::Result<()> {
+        self.notify_mask(0)
+    }
+
+    /// Wakes the thread for the listeners of `mask`: `ready |= mask`, `pending += 1`, and
+    /// `FUTEX_WAKE` only if it sleeps.
+    pub fn notify_mask(&self, mask: u64) -> std::io::Result<()> {
         let s = self.shared();
+        // Before `pending`: a loop that takes the wake-up after this increment sees the bit.
+        s.ready.fetch_or(mask, Ordering::SeqCst);
         s.pending.fetch_add(1, Ordering::SeqCst);
         // Dekker with `wait`: either this load sees the sleeper, or the sleeper's FUTEX_WAIT
         // sees `pending` changed and does not sleep.
@@ -171,8 +241,18 @@ impl Wake {
         Ok(())
     }
 
-    /// Takes the pending wake-ups; returns whether there was any.
-    pub fn take(&self) -> bool {
+    /// Takes the pending wake-ups and the slots notified since the last take; returns that
+    /// mask (0: no listener was notified, maybe a plain [`Wake::notify`] or a signal). A notify
+    /// that comes later makes the next [`Wake::wait`] return at once.
+    pub fn take(&self) -> u64 {
+        let s = self.shared();
+        s.pending.swap(0, Ordering::SeqCst);
+        s.ready.swap(0, Ordering::SeqCst)
+    }
+
+    /// Takes the pending wake-ups but leaves the `ready` mask to the thread's loop (a single
+    /// listener's blocking wait); returns whether there was any.
+    fn take_pending(&self) -> bool {
         self.shared().pending.swap(0, Ordering::SeqCst) > 0
     }
 
@@ -233,11 +313,12 @@ pub fn thread_wake(prefix: &str) -> std::io::Result<Arc<Wake>> {
 }
 
 /// The trigger's part of a listener's shared management block: the file name of the wake word
-/// the listener joined.
+/// the listener joined and its slot there.
 #[derive(Debug)]
 #[repr(C)]
 pub struct WakeMgmt {
     len: u32,
+    slot: u32,
     name: [u8; NAME_CAP],
 }
 
@@ -251,16 +332,25 @@ impl WakeMgmt {
     }
 }
 
-/// The notifier's connection to one listener: that listener's wake word, mapped.
+/// The notifier's connection to one listener: that listener's wake word, mapped, and its slot
+/// bit.
 #[derive(Debug)]
 pub struct WakeHandle {
     wake: Wake,
+    mask: u64,
 }
 
-/// The listener's side: the wake word it joined.
+/// The listener's side: the wake word it joined, under its iceoryx2 id.
 #[derive(Debug)]
 pub struct WakeWaiter {
     wake: Arc<Wake>,
+    id: u128,
+}
+
+impl Drop for WakeWaiter {
+    fn drop(&mut self) {
+        self.wake.leave(self.id);
+    }
 }
 
 impl Abandonable for WakeHandle {
@@ -280,8 +370,9 @@ impl<E: EventState> HandlerInterface<E, WakeMgmt, Storage<E>> for WakeHandle {
         mgmt: &WakeMgmt,
     ) -> Result<Self, NotifierOpenError> {
         let name = mgmt.name().ok_or(NotifierOpenError::InternalFailure)?;
+        let mask = 1u64 << mgmt.slot.min(SHARED_SLOT);
         match Wake::open(name) {
-            Ok(wake) => Ok(Self { wake }),
+            Ok(wake) => Ok(Self { wake, mask }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 Err(NotifierOpenError::DoesNotExist)
             }
@@ -294,7 +385,7 @@ impl<E: EventState> HandlerInterface<E, WakeMgmt, Storage<E>> for WakeHandle {
 
     fn notify(&self) -> Result<(), NotifierNotifyError> {
         self.wake
-            .notify()
+            .notify_mask(self.mask)
             .map_err(|_| NotifierNotifyError::InternalFailure)
     }
 }
@@ -320,7 +411,7 @@ impl<E: EventState> WaiterInterface<E, WakeMgmt, Storage<E>> for WakeWaiter {
     }
 
     fn create(
-        _name: &FileName,
+        name: &FileName,
         config: &Configuration,
         mgmt: &mut MaybeUninit<WakeMgmt>,
     ) -> Result<Self, ListenerCreateError> {
@@ -330,13 +421,19 @@ impl<E: EventState> WaiterInterface<E, WakeMgmt, Storage<E>> for WakeWaiter {
             std::io::ErrorKind::PermissionDenied => ListenerCreateError::InsufficientPermissions,
             _ => ListenerCreateError::InternalFailure,
         })?;
+        // iceoryx2 names a listener's event after its id (`UniqueListenerId::value`, decimal):
+        // the wait set finds the slot by that id. Another name gets the shared slot's id 0 and
+        // is found by no wait set, which then checks it on every wake-up.
+        let id = listener_id_of(name).unwrap_or(0);
+        let slot = wake.join(id);
         let mut block = WakeMgmt {
             len: wake.name().len() as u32,
+            slot,
             name: [0; NAME_CAP],
         };
         block.name[..wake.name().len()].copy_from_slice(wake.name().as_bytes());
         mgmt.write(block);
-        Ok(Self { wake })
+        Ok(Self { wake, id })
     }
 
     fn try_wait(&self) -> Result<(), ListenerWaitError> {
@@ -346,19 +443,24 @@ impl<E: EventState> WaiterInterface<E, WakeMgmt, Storage<E>> for WakeWaiter {
 
     fn timed_wait(&self, timeout: Duration) -> Result<(), ListenerWaitError> {
         wait_result(self.wake.wait(Some(timeout)))?;
-        self.wake.take();
+        self.wake.take_pending();
         Ok(())
     }
 
     fn blocking_wait(&self) -> Result<(), ListenerWaitError> {
         wait_result(self.wake.wait(None))?;
-        self.wake.take();
+        self.wake.take_pending();
         Ok(())
     }
 
     fn empty_buffer(&self) -> Result<(), ListenerWaitError> {
         Ok(())
     }
+}
+
+/// The iceoryx2 listener id an event concept's file name stands for (its decimal value).
+fn listener_id_of(name: &FileName) -> Option<u128> {
+    std::str::from_utf8(name.as_bytes()).ok()?.parse().ok()
 }
 
 /// The event concept of [`Ipc`]: iceoryx2-cal's event with the wake word trigger.
@@ -466,23 +568,62 @@ mod tests {
         let path = std::path::Path::new(SHM_DIR).join(owner.name());
         assert!(path.exists());
         let remote = Wake::open(owner.name()).unwrap();
-        assert!(!owner.take());
+        assert!(!owner.take_pending());
         let t = std::thread::spawn(move || {
             remote.notify().unwrap();
             remote
         });
         // Blocks until the notify (no timeout): a lost wake-up would hang the test.
-        while !owner.take() {
+        while !owner.take_pending() {
             owner.wait(None).unwrap();
         }
         let remote = t.join().unwrap();
         // A timed wait with nothing pending returns (timeout), without a wake-up to take.
         owner.wait(Some(Duration::from_millis(5))).unwrap();
-        assert!(!owner.take());
+        assert!(!owner.take_pending());
         drop(remote);
         assert!(path.exists(), "a notifier's view does not remove the file");
         drop(owner);
         assert!(!path.exists());
+    }
+
+    /// A notify marks its listener's slot: the taker sees which listeners were notified since
+    /// the last take, all of them when several were, and nothing twice.
+    #[test]
+    fn a_take_reports_the_slots_notified_since_the_last_one() {
+        let prefix = format!("lodestar_waketest_{}_slots_", std::process::id());
+        let owner = Wake::create(&prefix).unwrap();
+        let (a, b, c) = (owner.join(11), owner.join(12), owner.join(13));
+        assert_eq!((a, b, c), (0, 1, 2), "lowest free slots first");
+        assert_eq!(owner.mask_of(12), Some(0b010));
+        assert_eq!(owner.mask_of(99), None, "not a listener of this wake word");
+        let remote = Wake::open(owner.name()).unwrap();
+        remote.notify_mask(0b100).unwrap();
+        remote.notify_mask(0b001).unwrap();
+        owner.wait(None).unwrap(); // pending: returns at once
+        assert_eq!(owner.take(), 0b101);
+        assert_eq!(owner.take(), 0, "taken");
+        remote.notify().unwrap();
+        assert_eq!(owner.take(), 0, "a plain ring names no listener");
+        // A single listener's wait leaves the mask to the thread's loop.
+        remote.notify_mask(0b010).unwrap();
+        owner.wait(None).unwrap();
+        assert!(owner.take_pending());
+        assert_eq!(owner.take(), 0b010);
+        // Freed slots are reused; beyond 63 listeners share the last slot.
+        owner.leave(12);
+        assert_eq!(owner.join(14), 1);
+        let more: Vec<u32> = (100..170).map(|id| owner.join(id)).collect();
+        assert_eq!(more[..60], (3..63).collect::<Vec<_>>()[..]);
+        assert!(more[60..].iter().all(|&s| s == SHARED_SLOT));
+        owner.leave(100);
+        owner.leave(165);
+        assert_eq!(
+            owner.join(200),
+            3,
+            "the shared slot is never handed out as free"
+        );
+        assert_eq!(owner.mask_of(166), Some(1 << SHARED_SLOT));
     }
 
     #[test]
