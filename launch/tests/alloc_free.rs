@@ -70,8 +70,7 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
         let now = lodestar_msgs::monotonic_now_ns();
         // scan (bench source)
         scan_p
-            .publish_with(|s| {
-                *s = *template;
+            .publish_copy_with(&template, |s| {
                 s.header = lodestar_msgs::Header::source(i, NodeRole::Scan, now, now);
             })
             .unwrap();

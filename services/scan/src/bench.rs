@@ -114,11 +114,8 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
             sys::sleep_until_ns(start + i * period_ns);
         }
         let now = lodestar_msgs::monotonic_now_ns();
-        out.send(Stamp::Source(now), now, |s| {
-            let h = s.header;
-            *s = *template;
-            s.header = h;
-        })?;
+        // The sweep is written whole: copied into the loan in one pass (no zero-fill first).
+        out.send_copy(Stamp::Source(now), now, &template)?;
         if sent.len() < sent.capacity() {
             sent.push(now);
         }

@@ -18,7 +18,7 @@
 //! - [`enums`]: the `u8` wire enums with `TryFrom<u8>`.
 //! - One module per sample: [`scan`], [`landmark`], [`heading`], [`plan`], [`command`],
 //!   [`odometry`] (with ground truth), [`mission`] (status and commands), [`pose`].
-//! - [`sample`]: the sealed [`Sample`] trait and in-place loans ([`loan_zeroed`]).
+//! - [`sample`]: the sealed [`Sample`] trait and in-place loans ([`loan_zeroed`], [`loan_copy`]).
 //! - [`topics`]: names, types, QoS; opening a topic's pub/sub + event services on a node.
 //! - [`convert`]: samples ↔ `lodestar_algo::geometry` (and the algorithm library's merged scan).
 //!
@@ -54,6 +54,6 @@ pub use mission::{MissionCommand, MissionStatus};
 pub use odometry::{GroundTruth, Odometry};
 pub use plan::{MAX_PRIMITIVES, Plan, PlanFull, PrimitiveRef};
 pub use pose::Pose2;
-pub use sample::{Sample, loan_zeroed, zero_in_place};
+pub use sample::{Sample, loan_copy, loan_zeroed, zero_in_place};
 pub use scan::{Beam, LaserInfo, SCAN_MAX_BEAMS, SCAN_MAX_SENSORS, SERIAL_LEN, Scan, ScanFull};
 pub use topics::{Channel, Qos, Topic, TopicError, TopicPublisher, TopicSubscriber};

@@ -2,7 +2,9 @@
 //!
 //! Large samples (the [`Scan`](crate::Scan) is ~18 KB) should be written straight into the
 //! publisher's shared memory instead of being built on the stack and copied:
-//! [`loan_zeroed`] hands out a loaned sample whose payload is already zero-filled in place.
+//! [`loan_zeroed`] hands out a loaned sample whose payload is already zero-filled in place,
+//! [`loan_copy`] one that holds a copy of a given value (one pass over the payload, when the
+//! whole sample is written anyway).
 
 use crate::header::Header;
 use core::fmt::Debug;
@@ -78,6 +80,25 @@ pub fn loan_zeroed<S: Service, T: Sample>(
     zero_in_place(sample.payload_mut());
     // SAFETY: `zero_in_place` fully initialised the payload (see its safety comment).
     Ok(unsafe { sample.assume_init() })
+}
+
+/// Loans a sample from `publisher` holding a copy of `value`, copied straight into the shared
+/// memory (one pass, no stack temporary, no zero-fill first).
+#[allow(unsafe_code)]
+pub fn loan_copy<S: Service, T: Sample>(
+    publisher: &Publisher<S, T, ()>,
+    value: &T,
+) -> Result<SampleMut<S, T, ()>, LoanError> {
+    let mut sample = publisher.loan_uninit()?;
+    // SAFETY: the payload slot is valid for writes of one `T` and does not overlap `value` (it
+    // is freshly loaned shared memory); after the copy it holds a valid `T` (`T: Copy`).
+    unsafe {
+        sample
+            .payload_mut()
+            .as_mut_ptr()
+            .copy_from_nonoverlapping(value, 1);
+        Ok(sample.assume_init())
+    }
 }
 
 #[cfg(test)]

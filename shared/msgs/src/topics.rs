@@ -403,6 +403,22 @@ impl<S: Service, T: Sample> TopicPublisher<S, T> {
         Ok(n)
     }
 
+    /// Loans a sample holding a copy of `value` (one pass over the payload, no zero-fill), lets
+    /// `fill` change it in place (the header, say), sends and notifies; returns the number of
+    /// subscribers reached. For samples written whole, such as a scan from a template.
+    pub fn publish_copy_with(
+        &self,
+        value: &T,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<usize, PublishError> {
+        let mut sample =
+            crate::sample::loan_copy(&self.publisher, value).map_err(PublishError::Loan)?;
+        fill(sample.payload_mut());
+        let n = sample.send().map_err(PublishError::Send)?;
+        self.notify()?;
+        Ok(n)
+    }
+
     /// A loaned, zero-filled sample to fill and `send()` yourself (then call
     /// [`TopicPublisher::notify`]).
     pub fn loan(&self) -> Result<SampleMut<S, T, ()>, PublishError> {

@@ -321,6 +321,21 @@ fn scan_in_place<S: Service>(node: &Node<S>) {
     assert_eq!(got.sensor_beams(1).count(), 1000);
     assert_eq!(got.beams().filter(|b| !b.valid).count(), 286);
     assert_eq!(got.header.latency_ns(), Some(543));
+    drop(got);
+    // A copy of a template, with its own header: the whole template arrives, over whatever
+    // the loaned memory held before (the scan above).
+    let mut template = Box::new(Scan::ZEROED);
+    template.beam_count = 3;
+    template.range_m[..3].copy_from_slice(&[1.0, 2.0, 3.0]);
+    let h = Header::source(9, NodeRole::Scan, 1_000, 1_100);
+    assert_eq!(
+        publ.publish_copy_with(&template, |s| s.header = h).unwrap(),
+        1
+    );
+    let got = sub.receive().unwrap().expect("a copied scan");
+    let mut expect = template.clone();
+    expect.header = h;
+    assert_eq!(*got, *expect);
 }
 
 #[test]

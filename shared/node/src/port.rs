@@ -58,6 +58,14 @@ impl<T: Sample> Outbox<T> {
         self.seq
     }
 
+    /// The header of the next sample: `stamp`, this outbox's `seq` and role, hop at `now_ns`.
+    fn header(&self, stamp: Stamp<'_>, now_ns: u64) -> Header {
+        match stamp {
+            Stamp::Source(source_ns) => Header::source(self.seq, self.role, source_ns, now_ns),
+            Stamp::Derived(up) => Header::derive_from(up, self.seq, self.role, now_ns),
+        }
+    }
+
     /// Loans a zeroed sample in shared memory, lets `fill` write the payload in place, sets the
     /// header (`stamp`, this outbox's `seq` and role, hop at `now_ns`), sends and notifies.
     /// Returns the header sent.
@@ -67,15 +75,29 @@ impl<T: Sample> Outbox<T> {
         now_ns: u64,
         fill: impl FnOnce(&mut T),
     ) -> Result<Header, NodeError> {
-        let header = match stamp {
-            Stamp::Source(source_ns) => Header::source(self.seq, self.role, source_ns, now_ns),
-            Stamp::Derived(up) => Header::derive_from(up, self.seq, self.role, now_ns),
-        };
+        let header = self.header(stamp, now_ns);
         self.port
             .publish_with(|payload| {
                 fill(payload);
                 *payload.sample_header_mut() = header;
             })
+            .map_err(|_| NodeError::Send)?;
+        self.seq += 1;
+        Ok(header)
+    }
+
+    /// Like [`Outbox::send`], but the loaned sample starts as a copy of `value` (one pass over
+    /// the payload instead of a zero-fill and a second write): for samples written whole, such
+    /// as a scan from a template. The header is set as [`Outbox::send`] sets it.
+    pub fn send_copy(
+        &mut self,
+        stamp: Stamp<'_>,
+        now_ns: u64,
+        value: &T,
+    ) -> Result<Header, NodeError> {
+        let header = self.header(stamp, now_ns);
+        self.port
+            .publish_copy_with(value, |payload| *payload.sample_header_mut() = header)
             .map_err(|_| NodeError::Send)?;
         self.seq += 1;
         Ok(header)
