@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Session 4 measurements (reading in the estimate, wake-word slots, one-pass scan copy): every case with 3 interleaved rounds, one after another.
+# Run from the repository root: shared/bench/results/2026-12-13-session4/run.sh
+set -euo pipefail
+out="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+run() {
+    local name="$1"; shift
+    echo "== $name: lodestar bench $*" | tee "$out/$name.txt"
+    ./launch/bench "$@" --rounds 3 --json >>"$out/$name.txt" 2>&1
+}
+run r1000_1024_1_same  --rate 1000 --beams 1024 --duration 6
+run r1000_2048_3_same  --rate 1000 --beams 2048 --subscribers 3 --duration 6
+run r1000_256_1_same   --rate 1000 --beams 256 --duration 6
+run r1000_1024_3_same  --rate 1000 --beams 1024 --subscribers 3 --duration 6
+run r100_1024_1_same   --rate 100 --beams 1024 --duration 9
+run r100_2048_3_same   --rate 100 --beams 2048 --subscribers 3 --duration 9
+run r12.5_1024_1_same  --rate 12.5 --beams 1024 --duration 24
+run r12.5_2048_3_same  --rate 12.5 --beams 2048 --subscribers 3 --duration 24
+run rsat_1024_1_same   --rate saturation --beams 1024 --duration 3
+run r1000_1024_1_split --rate 1000 --beams 1024 --duration 6 --pin split
+run r1000_1024_1_none  --rate 1000 --beams 1024 --duration 6 --pin none
