@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Session 4 measurements (reading in the estimate, wake-word slots, one-pass scan copy): every case with 3 interleaved rounds, one after another.
-# Run from the repository root: shared/bench/results/2026-12-13-session4/run.sh
+# The bench matrix of the README's results table: every case with 3 interleaved rounds, one
+# after another, each case's output (stderr lines and the JSON last line) in DIR/<case>.txt.
+# Run from the repository root: shared/bench/results/matrix.sh DIR
+# (used for 2026-12-13-session3/ and 2026-12-13-session4/; table.py DIR prints the table).
 set -euo pipefail
-out="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+out="${1:?usage: shared/bench/results/matrix.sh DIR}"
+mkdir -p "$out"
 run() {
     local name="$1"; shift
     echo "== $name: lodestar bench $*" | tee "$out/$name.txt"

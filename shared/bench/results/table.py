@@ -1,11 +1,16 @@
 #!/usr/bin/env python3
-"""Prints the README's results table from the JSON last lines of this folder's *.txt files."""
+"""Prints the README's results table from the JSON last lines of DIR's *.txt files (matrix.sh's output).
+
+Usage: shared/bench/results/table.py DIR
+"""
 import json, pathlib, sys
 
-here = pathlib.Path(__file__).parent
+if len(sys.argv) != 2:
+    sys.exit(__doc__)
+here = pathlib.Path(sys.argv[1])
 order = ["12.5", "100", "1000", "saturation"]
 rows = []
-for f in sorted(here.glob("*.txt")):
+for f in sorted(p for p in here.glob("r*.txt") if not p.name.startswith("repeat")):
     lines = [l for l in f.read_text().splitlines() if l.startswith("{")]
     if not lines:
         continue
