@@ -422,8 +422,8 @@ impl<E: EventState> WaiterInterface<E, WakeMgmt, Storage<E>> for WakeWaiter {
             _ => ListenerCreateError::InternalFailure,
         })?;
         // iceoryx2 names a listener's event after its id (`UniqueListenerId::value`, decimal):
-        // the wait set finds the slot by that id. Another name gets the shared slot's id 0 and
-        // is found by no wait set, which then checks it on every wake-up.
+        // the wait set finds the slot by that id. A name that is no number is registered under
+        // id 0, which no wait set looks up: such a listener is checked on every wake-up.
         let id = listener_id_of(name).unwrap_or(0);
         let slot = wake.join(id);
         let mut block = WakeMgmt {
