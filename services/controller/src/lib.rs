@@ -282,11 +282,6 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut state = State::default();
     let mut pending: Option<HeadingEstimate> = None;
     let mut stale_reported = false;
-    // Wall-clock time of the last estimate received (the deadline is wall-clock too). The
-    // deadline counts the estimates' notifications, this their samples: the watchdog zeroes only
-    // when both say the input is stale.
-    let mut last_heading_wall_ns: Option<u64> = None;
-    let watchdog_ns = (cfg.watchdog_s * 1e9) as u64;
 
     waitloop::run(&ctx.node, &ws, &shutdown, |id| {
         // Each input is read on its own event (the wait loop has taken the events): status and
@@ -368,10 +363,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             let h = match first.take() {
                 Some(h) => h,
                 None => match headings.receive()? {
-                    Some(s) => {
-                        last_heading_wall_ns = Some(lodestar_msgs::monotonic_now_ns());
-                        *s
-                    }
+                    Some(s) => *s,
                     None => break,
                 },
             };
@@ -396,11 +388,8 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
                 }
             }
         }
-        let stale = || {
-            last_heading_wall_ns
-                .is_none_or(|t| lodestar_msgs::monotonic_now_ns().saturating_sub(t) >= watchdog_ns)
-        };
-        if id.has_missed_deadline(&g_h) && stale() {
+        // The watchdog: the wait loop restarts the deadline at every estimate's event.
+        if id.has_missed_deadline(&g_h) {
             if !stale_reported && state.exec.is_some() {
                 tracing::warn!(
                     "no heading estimate for {:.0} ms: zero velocity",
