@@ -84,9 +84,7 @@ impl HeadingEstimate {
     /// Whether the reading is a usable detection (status detected, finite coordinates), as
     /// [`LandmarkObservation::is_detected`] says of the observation.
     pub fn landmark_detected(&self) -> bool {
-        self.landmark_status == LandmarkStatus::Detected as u8
-            && self.landmark_x_m.is_finite()
-            && self.landmark_y_m.is_finite()
+        crate::landmark::is_detection(self.landmark_status, self.landmark_x_m, self.landmark_y_m)
     }
 
     /// Copies the reading (status and centre) of `obs`, the observation this estimate derives

@@ -46,6 +46,12 @@ pub struct LandmarkObservation {
 }
 
 const _: () = assert!(size_of::<LandmarkObservation>() == 216);
+
+/// A reading (its [`LandmarkStatus`] as a `u8`, its body-frame centre) is a usable detection:
+/// status detected and finite coordinates. For the observation and the estimate that carries it.
+pub(crate) fn is_detection(status: u8, x_m: f64, y_m: f64) -> bool {
+    status == LandmarkStatus::Detected as u8 && x_m.is_finite() && y_m.is_finite()
+}
 const _: () = assert!(align_of::<LandmarkObservation>() == 8);
 
 impl_sample!(
@@ -80,9 +86,7 @@ impl LandmarkObservation {
 
     /// Whether this holds a usable detection (status detected and finite coordinates).
     pub fn is_detected(&self) -> bool {
-        self.status == LandmarkStatus::Detected as u8
-            && self.x_m.is_finite()
-            && self.y_m.is_finite()
+        is_detection(self.status, self.x_m, self.y_m)
     }
 
     /// Marks the observation lost for `reason` (position fields zeroed).

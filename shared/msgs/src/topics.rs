@@ -396,11 +396,7 @@ impl<S: Service, T: Sample> TopicPublisher<S, T> {
     /// Loans a sample zero-filled in place, lets `fill` write it (no stack copy of the payload),
     /// sends and notifies; returns the number of subscribers reached.
     pub fn publish_with(&self, fill: impl FnOnce(&mut T)) -> Result<usize, PublishError> {
-        let mut sample = self.loan()?;
-        fill(sample.payload_mut());
-        let n = sample.send().map_err(PublishError::Send)?;
-        self.notify()?;
-        Ok(n)
+        self.fill_and_send(self.loan()?, fill)
     }
 
     /// Loans a sample holding a copy of `value` (one pass over the payload, no zero-fill), lets
@@ -411,8 +407,17 @@ impl<S: Service, T: Sample> TopicPublisher<S, T> {
         value: &T,
         fill: impl FnOnce(&mut T),
     ) -> Result<usize, PublishError> {
-        let mut sample =
+        let sample =
             crate::sample::loan_copy(&self.publisher, value).map_err(PublishError::Loan)?;
+        self.fill_and_send(sample, fill)
+    }
+
+    /// Lets `fill` write the loaned `sample`, sends it and notifies.
+    fn fill_and_send(
+        &self,
+        mut sample: SampleMut<S, T, ()>,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<usize, PublishError> {
         fill(sample.payload_mut());
         let n = sample.send().map_err(PublishError::Send)?;
         self.notify()?;
