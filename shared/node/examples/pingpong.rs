@@ -3,12 +3,24 @@
 //! a Unix stream socket pair with blocking reads of the same size. The wake-up path alone, with
 //! no service work: `cargo run --release -p lodestar-node --example pingpong` under `taskset -c 0`
 //! (one CPU, as `lodestar bench --pin same`).
+use iceoryx2::port::listener::Listener;
 use lodestar_msgs::{HeadingEstimate, NodeRole, VelocityCommand, topics};
-use lodestar_node::{Ctx, Flow, NodeEnv, NodeError, Shutdown, Stamp, waitloop};
+use lodestar_node::{Ctx, Flow, Ipc, NodeEnv, NodeError, Shutdown, Stamp, WaitSet, waitloop};
 use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
 const N: u64 = 50_000;
+
+/// Attaches `listener` to `ws`, with a (never reached) deadline as the watchdogged services do,
+/// or plainly.
+fn attach<'a>(ws: &WaitSet<'a>, listener: &'a Listener<Ipc>, deadline: bool) {
+    if deadline {
+        ws.attach_deadline(listener, Duration::from_secs(10))
+            .unwrap();
+    } else {
+        ws.attach_notification(listener).unwrap();
+    }
+}
 
 fn lodestar(deadline: bool) -> Duration {
     let env = NodeEnv::standalone("ping");
@@ -26,16 +38,10 @@ fn lodestar(deadline: bool) -> Duration {
             .publish(&topics::HEADING, NodeRole::Orientation)
             .unwrap();
         let ws = ctx.waitset().unwrap();
-        if deadline {
-            ws.attach_deadline(pings.listener(), Duration::from_secs(10))
-                .unwrap();
-        } else {
-            ws.attach_notification(pings.listener()).unwrap();
-        }
+        attach(&ws, pings.listener(), deadline);
         tx.send(()).unwrap();
         let mut seen = 0u64;
         waitloop::run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |_| {
-            pings.drain_events()?;
             while let Some(c) = pings.receive()? {
                 seen += 1;
                 let c: &VelocityCommand = &c;
@@ -51,17 +57,11 @@ fn lodestar(deadline: bool) -> Duration {
     });
     rx.recv().unwrap();
     let ws = ctx.waitset().unwrap();
-    if deadline {
-        ws.attach_deadline(pongs.listener(), Duration::from_secs(10))
-            .unwrap();
-    } else {
-        ws.attach_notification(pongs.listener()).unwrap();
-    }
+    attach(&ws, pongs.listener(), deadline);
     let mut answered = 0u64;
     let t0 = Instant::now();
     ping.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.0).unwrap();
     waitloop::run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |_| {
-        pongs.drain_events()?;
         while let Some(h) = pongs.receive()? {
             let _h: &HeadingEstimate = &h;
             answered += 1;

@@ -254,7 +254,7 @@ where
         })
         .collect();
     // The first pass checks every listener: events may predate the loop.
-    let mut first = true;
+    let mut check_all = u64::MAX;
     let mut fired: Vec<AttachmentId> = Vec::with_capacity(attachments.len());
     loop {
         if shutdown.signals
@@ -267,11 +267,7 @@ where
             });
         }
         // Take the wake-ups first: a notify from here on makes the next wait return at once.
-        let mut ready = ws.wake.take();
-        if first {
-            ready = u64::MAX;
-            first = false;
-        }
+        let ready = ws.wake.take() | std::mem::take(&mut check_all);
         if let Some(b) = &bell
             && b.take()?
         {
