@@ -378,9 +378,22 @@ mod tests {
             .unwrap();
         let gc = ws.attach_notification(c.listener()).unwrap();
         let stall = ws.attach_interval(Duration::from_secs(10)).unwrap();
+        // An irregular order of inputs (a linear congruential sequence), fixed before the
+        // feeder starts: the loop knows what is coming and stops at the last sample of each
+        // input (learning the totals from the feeder would race its last sample's wake-up).
+        let mut x = 12_345u64;
+        let order: Vec<usize> = (0..N)
+            .map(|_| {
+                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                ((x >> 33) % 3) as usize
+            })
+            .collect();
+        let mut sent = [0u64; 3];
+        for &k in &order {
+            sent[k] += 1;
+        }
         let mut fenv = NodeEnv::standalone("feeder");
         fenv.domain = domain.clone();
-        let (tx, rx) = std::sync::mpsc::channel::<[u64; 3]>();
         let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
         let feeder = std::thread::spawn(move || {
             let ctx = Ctx::new(fenv).unwrap();
@@ -390,23 +403,17 @@ mod tests {
                 .publish(&topics::MISSION_STATUS, NodeRole::Mission)
                 .unwrap();
             std::thread::sleep(Duration::from_millis(100)); // let the ports connect
-            let mut x = 12_345u64;
-            let mut sent = [0u64; 3];
-            for i in 0..N {
-                // An irregular order of inputs (a linear congruential sequence).
-                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-                let k = ((x >> 33) % 3) as usize;
+            for (i, &k) in order.iter().enumerate() {
+                let i = i as u64;
                 match k {
                     0 => pa.send(Stamp::Source(i), 0, |_| {}).unwrap(),
                     1 => pb.send(Stamp::Source(i), 0, |_| {}).unwrap(),
                     _ => pc.send(Stamp::Source(i), 0, |_| {}).unwrap(),
                 };
-                sent[k] += 1;
-                if i % 97 == 0 {
+                if i.is_multiple_of(97) {
                     std::thread::yield_now();
                 }
             }
-            tx.send(sent).unwrap();
             // The publishers stay until the loop has seen their last samples.
             let _ = done_rx.recv();
             drop((pa, pb, pc, ctx));
@@ -414,7 +421,6 @@ mod tests {
         // The next sequence number expected on each input (latest-value topics may drop
         // samples when the loop falls behind; the last one always arrives).
         let mut next = [0u64; 3];
-        let mut sent: Option<[u64; 3]> = None;
         run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
             assert!(!id.has_event_from(&stall), "stalled: {next:?} of {sent:?}");
             assert!(
@@ -434,10 +440,7 @@ mod tests {
             if id.has_event_from(&gc) {
                 c.for_each(|s| take(2, s.header.seq))?;
             }
-            if sent.is_none() {
-                sent = rx.try_recv().ok();
-            }
-            Ok(if sent == Some(next) {
+            Ok(if next == sent {
                 Flow::Stop
             } else {
                 Flow::Continue
