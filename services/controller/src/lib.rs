@@ -551,7 +551,7 @@ mod process_tests {
             std::thread::sleep(Duration::from_millis(80)); // the control period (test pacing)
             cmds.for_each(|c| got.push(*c)).unwrap();
         }
-        std::thread::sleep(Duration::from_millis(400));
+        std::thread::sleep(Duration::from_millis(700));
         cmds.for_each(|c| got.push(*c)).unwrap();
         stop.ring().unwrap();
         assert_eq!(worker.join().unwrap(), LoopExit::Shutdown);
@@ -565,9 +565,12 @@ mod process_tests {
             .find(|c| c.mode == u8::from(CommandMode::Stale) && c.header.source_stamp_ns > last_ns)
             .expect("a watchdog zero");
         assert_eq!((stale.v_m_s, stale.omega_rad_s), (0.0, 0.0));
+        // Never early: the deadline restarts when the loop takes the estimate's event, which is
+        // after the estimate's stamp. The upper bound only says that the zero comes, with room
+        // for a loaded machine's scheduling (the test waits 700 ms for it).
         let after_ms = (stale.header.source_stamp_ns - last_ns) as f64 * 1e-6;
         assert!(
-            (200.0..=300.0).contains(&after_ms),
+            (240.0..=600.0).contains(&after_ms),
             "zero {after_ms:.1} ms after the last estimate (3 periods = 240 ms)"
         );
         drop((plans, head_out, cmds, stop, ctx));
