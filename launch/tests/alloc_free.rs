@@ -4,25 +4,27 @@
 //! own threads do not interfere) runs the data-path step loop of the graph — the bench scan
 //! source's copy, `lodestar-landmarks` (scan → algo scan, detector + tracker, fill),
 //! `lodestar-orientation` (`step`), `lodestar-controller` (`step`), `lodestar-motor-bridge`
-//! (`step` + the bench recorder) — with every sample published, notified, woken (`try_wait`)
-//! and received through iceoryx2 `local` services of the real topics, for N iterations after a
-//! warm-up, and asserts that lodestar's own code allocates nothing there.
+//! (`step` + the bench recorder) — with every sample sent through the services' own ports
+//! (`Outbox`: loan, fill, send, ring the inboxes' wake words; `Inbox`: receive) on the real
+//! topics, for N iterations after a warm-up, and asserts that lodestar's own code allocates
+//! nothing there.
 //!
 //! Measured (and asserted exactly, so a change shows): iceoryx2 0.10 itself allocates **one
 //! block per sample sent** — `Publisher::loan_uninit` (also behind `send_copy` and `loan`)
 //! `Rc::new`s the loaned chunk's shared state (`ChunkMutSharedState::new`,
-//! `port/details/chunk_mut_shared_state.rs`); receiving, `notify`, `try_wait` and
-//! `Listener::timed_wait` allocate nothing; lodestar's wait loop (`waitloop::run`) allocates
-//! its two tables once when it starts and nothing per wake-up (iceoryx2's own WaitSet, used
-//! before the wake words, allocated two blocks per wake-up). Avoiding the loan's block needs an
-//! iceoryx2 change (a pooled loan state).
+//! `port/details/chunk_mut_shared_state.rs`); receiving, the outbox's direct ring, iceoryx2's
+//! `notify`, `try_wait` and `Listener::timed_wait` allocate nothing; lodestar's wait loop
+//! (`waitloop::run`) allocates its two tables once when it starts and nothing per wake-up
+//! (iceoryx2's own WaitSet, used before the wake words, allocated two blocks per wake-up).
+//! Avoiding the loan's block needs an iceoryx2 change (a pooled loan state).
 
 use iceoryx2::prelude::*;
 use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
 use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_msgs::{HeadingEstimate, NodeRole, Sample, VelocityCommand, topics};
 use lodestar_node::{
-    Domain, Flow, Ipc, NodeEnv, NodeError, ServiceConfig, Shutdown, WaitSet, waitloop,
+    Domain, Flow, Inbox, Ipc, NodeEnv, NodeError, Outbox, ServiceConfig, Shutdown, Stamp, WaitSet,
+    waitloop,
 };
 use lodestar_testkit::{CountingAlloc, allocations};
 use std::time::Duration;
@@ -43,14 +45,22 @@ fn test_node(test: &str) -> (Node<Ipc>, Domain) {
 #[test]
 fn issue_6_data_path_allocates_only_iceoryx2_loans() {
     let (node, domain) = test_node("path");
-    let scan_t = topics::SCAN.open(&node).unwrap();
-    let lm_t = topics::LANDMARK.open(&node).unwrap();
-    let hd_t = topics::HEADING.open(&node).unwrap();
-    let cmd_t = topics::COMMAND.open(&node).unwrap();
-    let (scan_p, scan_s) = (scan_t.publisher().unwrap(), scan_t.subscriber().unwrap());
-    let (lm_p, lm_s) = (lm_t.publisher().unwrap(), lm_t.subscriber().unwrap());
-    let (hd_p, hd_s) = (hd_t.publisher().unwrap(), hd_t.subscriber().unwrap());
-    let (cmd_p, cmd_s) = (cmd_t.publisher().unwrap(), cmd_t.subscriber().unwrap());
+    let (mut scan_p, scan_s) = (
+        Outbox::open(&node, &topics::SCAN, NodeRole::Scan).unwrap(),
+        Inbox::open(&node, &topics::SCAN).unwrap(),
+    );
+    let (mut lm_p, lm_s) = (
+        Outbox::open(&node, &topics::LANDMARK, NodeRole::Landmarks).unwrap(),
+        Inbox::open(&node, &topics::LANDMARK).unwrap(),
+    );
+    let (mut hd_p, hd_s) = (
+        Outbox::open(&node, &topics::HEADING, NodeRole::Orientation).unwrap(),
+        Inbox::open(&node, &topics::HEADING).unwrap(),
+    );
+    let (mut cmd_p, cmd_s) = (
+        Outbox::open(&node, &topics::COMMAND, NodeRole::Control).unwrap(),
+        Inbox::open(&node, &topics::COMMAND).unwrap(),
+    );
 
     let env = NodeEnv::standalone("alloc");
     let lm_cfg = lodestar_landmarks::Config::from_env(&env).unwrap();
@@ -66,69 +76,57 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
     let radius = 0.5 * lm_cfg.detector.landmark_diameter_m;
     let mut delivered = 0u64;
 
-    let mut iteration = |i: u64| {
+    let mut iteration = || {
         let now = lodestar_msgs::monotonic_now_ns();
         // scan (bench source)
         scan_p
-            .publish_copy_with(&template, |s| {
-                s.header = lodestar_msgs::Header::source(i, NodeRole::Scan, now, now);
-            })
+            .send_copy(Stamp::Source(now), now, &template)
             .unwrap();
-        // landmarks
-        scan_s.drain_events().unwrap();
+        // landmarks (an inbox's ring is its event: the loop takes nothing, the service
+        // receives)
         while let Some(s) = scan_s.receive().unwrap() {
             s.copy_to_algo(&mut algo);
             let o = tracker.update(&algo, 0.0, 0.0, 0.001);
             let h = s.header;
-            lm_p.publish_with(|m| {
+            lm_p.send(Stamp::Derived(&h), now, |m| {
                 lodestar_landmarks::fill(&o, h.seq, radius, m);
-                m.header = lodestar_msgs::Header::derive_from(&h, i, NodeRole::Landmarks, now);
             })
             .unwrap();
         }
         // orientation
-        lm_s.drain_events().unwrap();
         while let Some(obs) = lm_s.receive().unwrap() {
             let detected = obs.status == u8::from(lodestar_msgs::LandmarkStatus::Detected);
             let e =
                 lodestar_orientation::step(&mut orientation, detected.then(|| obs.reduced()), 0.0);
-            let h = obs.header;
-            hd_p.publish_with(|m| {
+            hd_p.send(Stamp::Derived(&obs.header), now, |m| {
                 m.set_theta(e.theta_rad, e.delta_rad);
                 m.set_landmark(&obs);
-                m.header = lodestar_msgs::Header::derive_from(&h, i, NodeRole::Orientation, now);
             })
             .unwrap();
         }
         // controller
-        hd_s.drain_events().unwrap();
         while let Some(h) = hd_s.receive().unwrap() {
             let h: HeadingEstimate = *h;
             let c = lodestar_controller::step(&mut control, &ct_cfg, &h, 0.0).unwrap_or(
                 VelocityCommand::zero(h.header, lodestar_msgs::CommandMode::Stopped),
             );
             cmd_p
-                .publish_with(|m| {
-                    *m = c;
-                    m.header =
-                        lodestar_msgs::Header::derive_from(&h.header, i, NodeRole::Control, now);
-                })
+                .send(Stamp::Derived(&h.header), now, |m| *m = c)
                 .unwrap();
         }
         // motor bridge
-        cmd_s.drain_events().unwrap();
         while let Some(c) = cmd_s.receive().unwrap() {
             let _ = lodestar_motor_bridge::step(&bridge, &c);
             recorder.record(&c, lodestar_msgs::monotonic_now_ns());
             delivered += 1;
         }
     };
-    for i in 0..200 {
-        iteration(i);
+    for _ in 0..200 {
+        iteration();
     }
     let n = allocations(|| {
-        for i in 200..1200 {
-            iteration(i);
+        for _ in 200..1200 {
+            iteration();
         }
     });
     assert_eq!(delivered, 1200, "every scan became a command");
@@ -139,7 +137,6 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
         "{n} allocations in 1000 steady-state iterations of the data path (expected exactly \
          iceoryx2's one per sent sample: 4000)"
     );
-    drop((scan_t, lm_t, hd_t, cmd_t));
     drop((scan_p, scan_s, lm_p, lm_s, hd_p, hd_s, cmd_p, cmd_s));
     drop(node);
     domain.remove_all();
@@ -221,6 +218,32 @@ fn issue_6_listener_and_waitset_allocations_are_as_measured() {
         listener as f64 / 1000.0,
         waitset
     );
+    // The services' ports: an outbox ringing an inbox of this thread directly, in the loop.
+    let mut out = Outbox::open(&node, &topics::COMMAND, NodeRole::Control).unwrap();
+    let inbox = Inbox::open(&node, &topics::COMMAND).unwrap();
+    let ws2 = WaitSet::new(&node).unwrap();
+    let g2 = ws2.attach_deadline(&inbox, Duration::from_secs(1)).unwrap();
+    let mut send = || {
+        out.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.1).unwrap();
+    };
+    send(); // the first send reads the registry
+    while inbox.receive().unwrap().is_some() {}
+    let mut wakes = 0;
+    let direct = allocations(|| {
+        send();
+        waitloop::run::<NodeError>(&node, &ws2, &Shutdown::callback_only(), |id| {
+            assert!(id.has_event_from(&g2), "no deadline can pass here");
+            while inbox.receive().unwrap().is_some() {}
+            wakes += 1;
+            if wakes == 1000 {
+                return Ok(Flow::Stop);
+            }
+            send();
+            Ok(Flow::Continue)
+        })
+        .unwrap();
+    });
+    eprintln!("allocations of the direct ports in the wait loop: {direct} for {wakes} wake-ups");
     // One per send (iceoryx2's loan), nothing in notify, timed_wait, try_wait or receive.
     assert_eq!(parts, [1000, 0, 0, 0]);
     assert_eq!(listener, 1000, "publish + Listener::timed_wait + receive");
@@ -230,6 +253,13 @@ fn issue_6_listener_and_waitset_allocations_are_as_measured() {
         1000 + 2,
         "1000 × (publish + wake-up + receive) + the loop's setup"
     );
+    assert_eq!(
+        direct,
+        1000 + 2,
+        "1000 × (outbox send + direct ring + wake-up + receive) + the loop's setup"
+    );
+    drop(ws2);
+    drop((inbox, out));
     drop(ws);
     drop((p, s, t, node));
     domain.remove_all();

@@ -270,7 +270,7 @@ impl<T: Sample + Send> Recorder<T> {
             let inbox: Inbox<T> = ctx.subscribe(&topic).map_err(|e| e.to_string())?;
             let ws = ctx.waitset().map_err(|e| e.to_string())?;
             let g = ws
-                .attach_notification(inbox.listener())
+                .attach_notification(&inbox)
                 .map_err(|e| format!("{e:?}"))?;
             let _tick = ws
                 .attach_interval(Duration::from_millis(20))

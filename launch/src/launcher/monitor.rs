@@ -132,9 +132,9 @@ fn run(
     let err = |e| anyhow::anyhow!("waitset attach: {e:?}");
     let g_control = ws.attach_notification(control.listener()).map_err(err)?;
     for i in [
-        status.as_ref().map(|i| i.listener()),
-        truth.as_ref().map(|i| i.listener()),
-        plan.as_ref().map(|i| i.listener()),
+        status.as_ref().map(|i| i as &dyn lodestar_node::Waitable),
+        truth.as_ref().map(|i| i as &dyn lodestar_node::Waitable),
+        plan.as_ref().map(|i| i as &dyn lodestar_node::Waitable),
     ]
     .into_iter()
     .flatten()

@@ -461,11 +461,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let ws = ctx.waitset()?;
     let attach_err = |e| NodeError::setup("waitset attachment", e);
     let g_cmd = ws
-        .attach_deadline(commands.listener(), cfg.watchdog)
+        .attach_deadline(&commands, cfg.watchdog)
         .map_err(attach_err)?;
-    let g_op = ws
-        .attach_notification(operator.listener())
-        .map_err(attach_err)?;
+    let g_op = ws.attach_notification(&operator).map_err(attach_err)?;
     let g_dev = ws
         .attach_notification(doorbell.listener())
         .map_err(attach_err)?;

@@ -267,14 +267,10 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let attach_err = |e| NodeError::setup("waitset attachment", e);
     // The loop calls back in attachment order: on a wake-up that brings several inputs, the
     // status and the plan come before the estimates.
-    let g_s = ws
-        .attach_notification(status.listener())
-        .map_err(attach_err)?;
-    let g_p = ws
-        .attach_notification(plans.listener())
-        .map_err(attach_err)?;
+    let g_s = ws.attach_notification(&status).map_err(attach_err)?;
+    let g_p = ws.attach_notification(&plans).map_err(attach_err)?;
     let g_h = ws
-        .attach_deadline(headings.listener(), Duration::from_secs_f64(cfg.watchdog_s))
+        .attach_deadline(&headings, Duration::from_secs_f64(cfg.watchdog_s))
         .map_err(attach_err)?;
     ctx.ready()?;
     let env = &ctx.env;

@@ -112,14 +112,14 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         ctx.publish(&topics::LANDMARK, NodeRole::Landmarks)?;
     let ws = ctx.waitset()?;
     let _g = ws
-        .attach_notification(scans.listener())
+        .attach_notification(&scans)
         .map_err(|e| NodeError::setup("waitset attachment", e))?;
     // Lockstep only: a command may reach this process after the simulator has already stepped on
     // it (the controller's send is not atomic across subscribers), so a scan waits until the
     // command derived from the previous scan is here; the commands wake the loop for that.
     let _g_cmd = match &commands {
         Some(c) => Some(
-            ws.attach_notification(c.listener())
+            ws.attach_notification(c)
                 .map_err(|e| NodeError::setup("waitset attachment", e))?,
         ),
         None => None,

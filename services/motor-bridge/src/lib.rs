@@ -194,11 +194,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let ws = ctx.waitset()?;
     let attach_err = |e| NodeError::setup("waitset attachment", e);
     let g_cmd = ws
-        .attach_deadline(commands.listener(), Duration::from_secs_f64(cfg.watchdog_s))
+        .attach_deadline(&commands, Duration::from_secs_f64(cfg.watchdog_s))
         .map_err(attach_err)?;
-    let g_op = ws
-        .attach_notification(operator.listener())
-        .map_err(attach_err)?;
+    let g_op = ws.attach_notification(&operator).map_err(attach_err)?;
     let mut recorder = Recorder::new(if cfg.record_path.is_some() {
         cfg.record_capacity
     } else {

@@ -145,7 +145,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut out: Outbox<HeadingEstimate> = ctx.publish(&topics::HEADING, NodeRole::Orientation)?;
     let ws = ctx.waitset()?;
     let g = ws
-        .attach_notification(landmarks.listener())
+        .attach_notification(&landmarks)
         .map_err(|e| NodeError::setup("waitset attachment", e))?;
     ctx.ready()?;
     let mut state = State::new(&cfg);

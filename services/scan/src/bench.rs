@@ -141,7 +141,7 @@ pub fn record(
     let scans: Inbox<Scan> = ctx.subscribe(&topics::SCAN)?;
     let ws = ctx.waitset()?;
     let g = ws
-        .attach_notification(scans.listener())
+        .attach_notification(&scans)
         .map_err(|e| NodeError::setup("waitset attachment", e))?;
     let mut seen: Vec<[u64; 2]> = Vec::with_capacity(capacity);
     ctx.ready()?;

@@ -237,7 +237,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
     let mut out: Outbox<Scan> = ctx.publish(&topics::SCAN, NodeRole::Scan)?;
     let ws = ctx.waitset()?;
     let g = ws
-        .attach_notification(truth.listener())
+        .attach_notification(&truth)
         .map_err(|e| NodeError::setup("waitset attachment", e))?;
     let mut state = State::new(&cfg).map_err(NodeError::Env)?;
     let skew = if cfg.motion_skew { 1.0 } else { 0.0 };

@@ -238,7 +238,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         .map_err(attach_err)?;
     let watchdog = Duration::from_secs_f64(if cfg.lockstep { 5.0 } else { cfg.watchdog_s });
     let g_cmd = ws
-        .attach_deadline(commands.listener(), watchdog)
+        .attach_deadline(&commands, watchdog)
         .map_err(attach_err)?;
     let dt = Duration::from_secs_f64(1.0 / cfg.mission.sim_rate_hz);
     let g_tick = ws.attach_interval(dt).map_err(attach_err)?;

@@ -474,15 +474,9 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
         ctx.publish(&topics::MISSION_STATUS, NodeRole::Mission)?;
     let ws = ctx.waitset()?;
     let attach_err = |e| NodeError::setup("waitset attachment", e);
-    let _g_l = ws
-        .attach_notification(landmarks.listener())
-        .map_err(attach_err)?;
-    let g_c = ws
-        .attach_notification(commands.listener())
-        .map_err(attach_err)?;
-    let g_o = ws
-        .attach_notification(operator.listener())
-        .map_err(attach_err)?;
+    let _g_l = ws.attach_notification(&landmarks).map_err(attach_err)?;
+    let g_c = ws.attach_notification(&commands).map_err(attach_err)?;
+    let g_o = ws.attach_notification(&operator).map_err(attach_err)?;
     ctx.ready()?;
     let mut state = State::new(cfg);
     let env = &ctx.env;

@@ -1,9 +1,16 @@
 //! One hop's cost without the scheduler: a small sample (the heading estimate, 1 and 3
-//! subscribers) sent through lodestar's ports and taken as the wait loop and a service do
-//! (`try_wait`, then receive), against the same-sized payload
-//! bincode-encoded, written to a Unix stream socket pair and read back. One thread, so no
-//! wake-up is slept on: this is the per-sample work of the two transports, not their wake-ups
-//! (see `lodestar bench` for the whole pipeline, `examples/pingpong.rs` for the wake-ups).
+//! subscribers) sent and taken as the wait loop and a service do, three ways:
+//! - `lodestar`: an outbox rings its inboxes' wake word directly, and an inbox's bit is its
+//!   event (the loop takes no event), then the service receives;
+//! - `iceoryx2_event`: the raw publisher + notifier and subscriber + listener of the same
+//!   service type, whose notify goes through iceoryx2's event service (what lodestar's ports did
+//!   before the direct notification): send, notify, `try_wait`, receive;
+//! - `uds_bincode`: the same-sized payload bincode-encoded, written to a Unix stream socket pair
+//!   and read back.
+//!
+//! One thread, so no wake-up is slept on: this is the per-sample work of the transports, not
+//! their wake-ups (see `lodestar bench` for the whole pipeline, `examples/pingpong.rs` for the
+//! wake-ups).
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -32,9 +39,31 @@ fn hop(c: &mut Criterion) {
                 out.send(Stamp::Source(t), t, |h| h.set_theta(0.1, 0.0))
                     .unwrap();
                 for i in &inboxes {
+                    // The bit was the event: the service takes the samples.
+                    while let Some(s) = i.receive().unwrap() {
+                        black_box(s.theta_rad());
+                    }
+                }
+            })
+        });
+    }
+    // The raw ports on a topic of their own (so that the two paths' samples do not mix).
+    const RAW: lodestar_msgs::Topic<HeadingEstimate> =
+        lodestar_msgs::Topic::new("lodestar/bench/hop_raw", *topics::HEADING.qos());
+    let raw = RAW.open(&ctx.node).unwrap();
+    let raw_out = raw.publisher().unwrap();
+    let mut raw_in = vec![raw.subscriber().unwrap()];
+    for subs in [1usize, 3] {
+        while raw_in.len() < subs {
+            raw_in.push(raw.subscriber().unwrap());
+        }
+        g.bench_function(format!("iceoryx2_event_{subs}_subscribers"), |b| {
+            b.iter(|| {
+                raw_out.publish_with(|h| h.set_theta(0.1, 0.0)).unwrap();
+                for i in &raw_in {
                     // What the wait loop (take the events) and then the service (take the
                     // samples) do on a wake-up.
-                    i.listener().try_wait(|_| {}).unwrap();
+                    i.listener.try_wait(|_| {}).unwrap();
                     while let Some(s) = i.receive().unwrap() {
                         black_box(s.theta_rad());
                     }
@@ -61,6 +90,7 @@ fn hop(c: &mut Criterion) {
         })
     });
     g.finish();
+    drop((raw_in, raw_out, raw));
     drop(inboxes);
     drop(out);
     drop(ctx);

@@ -3,22 +3,20 @@
 //! a Unix stream socket pair with blocking reads of the same size. The wake-up path alone, with
 //! no service work: `cargo run --release -p lodestar-node --example pingpong` under `taskset -c 0`
 //! (one CPU, as `lodestar bench --pin same`).
-use iceoryx2::port::listener::Listener;
 use lodestar_msgs::{HeadingEstimate, NodeRole, VelocityCommand, topics};
-use lodestar_node::{Ctx, Flow, Ipc, NodeEnv, NodeError, Shutdown, Stamp, WaitSet, waitloop};
+use lodestar_node::{Ctx, Flow, NodeEnv, NodeError, Shutdown, Stamp, WaitSet, Waitable, waitloop};
 use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
 const N: u64 = 50_000;
 
-/// Attaches `listener` to `ws`, with a (never reached) deadline as the watchdogged services do,
+/// Attaches `input` to `ws`, with a (never reached) deadline as the watchdogged services do,
 /// or plainly.
-fn attach<'a>(ws: &WaitSet<'a>, listener: &'a Listener<Ipc>, deadline: bool) {
+fn attach<'a>(ws: &WaitSet<'a>, input: &'a impl Waitable, deadline: bool) {
     if deadline {
-        ws.attach_deadline(listener, Duration::from_secs(10))
-            .unwrap();
+        ws.attach_deadline(input, Duration::from_secs(10)).unwrap();
     } else {
-        ws.attach_notification(listener).unwrap();
+        ws.attach_notification(input).unwrap();
     }
 }
 
@@ -38,7 +36,7 @@ fn lodestar(deadline: bool) -> Duration {
             .publish(&topics::HEADING, NodeRole::Orientation)
             .unwrap();
         let ws = ctx.waitset().unwrap();
-        attach(&ws, pings.listener(), deadline);
+        attach(&ws, &pings, deadline);
         tx.send(()).unwrap();
         let mut seen = 0u64;
         waitloop::run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |_| {
@@ -57,7 +55,7 @@ fn lodestar(deadline: bool) -> Duration {
     });
     rx.recv().unwrap();
     let ws = ctx.waitset().unwrap();
-    attach(&ws, pongs.listener(), deadline);
+    attach(&ws, &pongs, deadline);
     let mut answered = 0u64;
     let t0 = Instant::now();
     ping.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.0).unwrap();

@@ -1,18 +1,28 @@
 //! Typed ports over the catalogue of `lodestar_msgs::topics`. Every topic is a
-//! publish-subscribe service plus an event service of the same name: an [`Outbox`] stamps the
-//! header, sends and notifies; an [`Inbox`] is woken through its listener (attached to the
-//! wait set, see [`waitloop`](crate::waitloop), which takes the events) and then drains the
-//! subscriber.
-//! Never assume one wake-up per sample: events coalesce.
+//! publish-subscribe service (plus an event service of the same name, for the raw
+//! `lodestar_msgs::TopicPublisher`/`TopicSubscriber` pair): an [`Outbox`] stamps the header,
+//! sends and rings the wake words of the topic's [`Inbox`]es directly ([`crate::direct`]); an
+//! [`Inbox`], attached to its thread's wait set (see [`waitloop`](crate::waitloop)), is called
+//! back when rung and then drains its subscriber.
+//! Never assume one wake-up per sample: wake-ups coalesce, and a loop's first pass calls every
+//! input back.
+//!
+//! An outbox wakes inboxes only: a raw `TopicSubscriber`'s listener hears a raw
+//! `TopicPublisher`, not an outbox (every lodestar process uses these ports).
 
+use crate::direct::{Fanout, Registration};
 use crate::error::NodeError;
-use crate::wake::Ipc;
+use crate::waitloop::{Source, Waitable};
+use crate::wake::{Ipc, WakeSlot};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample as IoxSample;
+use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::service::port_factory::event;
-use lodestar_msgs::{Channel, Header, NodeRole, Sample, Topic, TopicPublisher, TopicSubscriber};
+use lodestar_msgs::{Channel, Header, NodeRole, Sample, Topic};
 
 /// Where a sample's header comes from.
 #[derive(Debug, Clone, Copy)]
@@ -23,13 +33,23 @@ pub enum Stamp<'a> {
     Derived(&'a Header),
 }
 
-/// The sending end of a topic: publisher + notifier, a sequence counter and the publisher's role.
+/// The sending end of a topic: a publisher and the fan-out to the topic's inboxes, a sequence
+/// counter and the publisher's role.
 pub struct Outbox<T: Sample> {
     name: &'static str,
     role: NodeRole,
     seq: u64,
-    port: TopicPublisher<Ipc, T>,
+    port: Publisher<Ipc, T, ()>,
+    fanout: Fanout,
     _channel: Channel<Ipc, T>,
+}
+
+/// The node's domain prefix (its iceoryx2 `global.prefix`).
+pub(crate) fn prefix_of(node: &Node<Ipc>) -> Result<String, NodeError> {
+    let prefix = node.config().global.prefix;
+    std::str::from_utf8(prefix.as_bytes())
+        .map(str::to_string)
+        .map_err(|e| NodeError::setup("domain prefix", e))
 }
 
 impl<T: Sample> Outbox<T> {
@@ -37,13 +57,18 @@ impl<T: Sample> Outbox<T> {
     pub fn open(node: &Node<Ipc>, topic: &Topic<T>, role: NodeRole) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
-            .publisher()
-            .map_err(|e| NodeError::setup("publisher", e.to_string()))?;
+            .pubsub
+            .publisher_builder()
+            .create()
+            .map_err(|e| NodeError::setup("publisher", (topic.name(), e)))?;
+        let fanout = Fanout::open(&prefix_of(node)?, topic.name())
+            .map_err(|e| NodeError::setup("topic registry", (topic.name(), e)))?;
         Ok(Self {
             name: topic.name(),
             role,
             seq: 0,
             port,
+            fanout,
             _channel: channel,
         })
     }
@@ -76,14 +101,24 @@ impl<T: Sample> Outbox<T> {
         fill: impl FnOnce(&mut T),
     ) -> Result<Header, NodeError> {
         let header = self.header(stamp, now_ns);
-        self.port
-            .publish_with(|payload| {
-                fill(payload);
-                *payload.sample_header_mut() = header;
-            })
-            .map_err(|_| NodeError::Send)?;
-        self.seq += 1;
+        let sample = lodestar_msgs::loan_zeroed(&self.port).map_err(|_| NodeError::Send)?;
+        self.fill_and_send(sample, |payload| {
+            fill(payload);
+            *payload.sample_header_mut() = header;
+        })?;
         Ok(header)
+    }
+
+    /// Lets `fill` write the loaned `sample`, sends it, rings the inboxes and counts it.
+    fn fill_and_send(
+        &mut self,
+        mut sample: SampleMut<Ipc, T, ()>,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<(), NodeError> {
+        fill(sample.payload_mut());
+        sample.send().map_err(|_| NodeError::Send)?;
+        self.seq += 1;
+        self.fanout.notify().map_err(|_| NodeError::Event)
     }
 
     /// Like [`Outbox::send`], but the loaned sample starts as a copy of `value` (one pass over
@@ -96,38 +131,60 @@ impl<T: Sample> Outbox<T> {
         value: &T,
     ) -> Result<Header, NodeError> {
         let header = self.header(stamp, now_ns);
-        self.port
-            .publish_copy_with(value, |payload| *payload.sample_header_mut() = header)
-            .map_err(|_| NodeError::Send)?;
-        self.seq += 1;
+        let sample = lodestar_msgs::loan_copy(&self.port, value).map_err(|_| NodeError::Send)?;
+        self.fill_and_send(sample, |payload| *payload.sample_header_mut() = header)?;
         Ok(header)
     }
 
     /// Hands the topic's history (its last sample, for topics that keep one) to subscribers
-    /// that connected since the last send; without it a late subscriber sees the last plan only
-    /// when the next one is sent.
-    pub fn update_connections(&self) -> Result<(), NodeError> {
-        self.port.update_connections().map_err(|_| NodeError::Send)
+    /// that connected since the last send, and rings the inboxes registered since; without it
+    /// a late subscriber sees the last plan only when the next one is sent.
+    pub fn update_connections(&mut self) -> Result<(), NodeError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.port
+            .update_connections()
+            .map_err(|_| NodeError::Send)?;
+        self.fanout.notify().map_err(|_| NodeError::Event)
+    }
+
+    /// The receiving threads this outbox rang on its last send (one per thread, however many of
+    /// its inboxes subscribe).
+    pub fn receivers(&self) -> usize {
+        self.fanout.targets()
     }
 }
 
-/// The receiving end of a topic: subscriber + listener.
+/// The receiving end of a topic: a subscriber, rung directly by the topic's outboxes through
+/// its thread's wake word (attach the inbox itself to that thread's wait set).
 pub struct Inbox<T: Sample> {
     name: &'static str,
-    port: TopicSubscriber<Ipc, T>,
+    // Declaration order is drop order: unregistered first, then the subscriber goes, then the
+    // wake word slot is freed.
+    _registration: Registration,
+    port: Subscriber<Ipc, T, ()>,
+    slot: WakeSlot,
     _channel: Channel<Ipc, T>,
 }
 
 impl<T: Sample> Inbox<T> {
-    /// Opens `topic` for receiving.
+    /// Opens `topic` for receiving. Wait on it in the thread that opened it.
     pub fn open(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
-            .subscriber()
-            .map_err(|e| NodeError::setup("subscriber", e.to_string()))?;
+            .pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(|e| NodeError::setup("subscriber", (topic.name(), e)))?;
+        let prefix = prefix_of(node)?;
+        let slot = WakeSlot::join(&prefix).map_err(|e| NodeError::setup("inbox (wake word)", e))?;
+        // After the subscriber exists: an outbox that sees the registration reaches it.
+        let registration = Registration::register(&prefix, topic.name(), slot.wake(), slot.mask())
+            .map_err(|e| NodeError::setup("topic registry", (topic.name(), e)))?;
         Ok(Self {
             name: topic.name(),
+            _registration: registration,
             port,
+            slot,
             _channel: channel,
         })
     }
@@ -135,19 +192,6 @@ impl<T: Sample> Inbox<T> {
     /// The topic name.
     pub fn name(&self) -> &'static str {
         self.name
-    }
-
-    /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> &Listener<Ipc> {
-        &self.port.listener
-    }
-
-    /// Consumes the pending events: for an inbox read without a wait loop (a probe polling
-    /// [`Inbox::latest`]). Inside a loop, never: the loop takes the events of the inputs attached
-    /// to it, and an event taken here would not reach it (nor restart a deadline). Returns
-    /// whether a publisher was reported dead among them.
-    pub fn drain_events(&self) -> Result<bool, NodeError> {
-        self.port.drain_events().map_err(|_| NodeError::Event)
     }
 
     /// The next received sample, oldest first (zero copy).
@@ -170,6 +214,12 @@ impl<T: Sample> Inbox<T> {
     }
 }
 
+impl<T: Sample> Waitable for Inbox<T> {
+    fn source(&self) -> Source<'_> {
+        Source::Slot(self.slot.id())
+    }
+}
+
 /// Calls `f` on every sample `receive` yields until it yields none; returns the count.
 fn each_sample<S: core::ops::Deref>(
     mut receive: impl FnMut() -> Result<Option<S>, NodeError>,
@@ -189,7 +239,7 @@ fn each_sample<S: core::ops::Deref>(
 /// does not notify it, so it costs neither a wake-up nor an event syscall on the data path.
 pub struct Reader<T: Sample> {
     name: &'static str,
-    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    port: Subscriber<Ipc, T, ()>,
     _channel: Channel<Ipc, T>,
 }
 

@@ -349,7 +349,7 @@ extern "C" fn on_termination(sig: libc::c_int) {
 
 /// Installs lodestar's SIGINT/SIGTERM handler (idempotent; without `SA_RESTART`, so that a
 /// blocked wait returns): it records the signal ([`termination_signal`]) and wakes every
-/// registered waiting loop ([`SignalWake`]), so that a signal arriving just before a loop blocks
+/// registered waiting loop (`SignalWake`), so that a signal arriving just before a loop blocks
 /// is not lost.
 pub fn install_termination_handler() -> std::io::Result<()> {
     for sig in [libc::SIGINT, libc::SIGTERM] {

@@ -1,19 +1,22 @@
 //! The one blocking loop of every process, and its [`WaitSet`].
 //!
-//! Attach each input's listener to the [`WaitSet`] — with [`WaitSet::attach_deadline`] where
+//! Attach each input (an [`crate::Inbox`], a [`crate::Doorbell`]'s listener) to the [`WaitSet`]
+//! — with [`WaitSet::attach_deadline`] where
 //! staleness matters (the watchdog: the callback sees [`AttachmentId::has_missed_deadline`] when
 //! no event came for that long), [`WaitSet::attach_interval`] for a periodic tick — and hand it
 //! to [`run`]. On each wake-up the callback is called once per attachment that has something
 //! (an event, a missed deadline, a due tick) and drains that input's subscriber. SIGINT and
-//! SIGTERM end the loop ([`LoopExit::Signal`] variants); so does a ring on the optional
+//! SIGTERM end the loop ([`LoopExit::Interrupt`], [`LoopExit::Terminate`]); so does a ring on the optional
 //! [`Shutdown`] event (tests stop a service in a thread with it). No sleeps, no polling.
 //!
 //! # Mechanism
 //! The thread blocks in one `FUTEX_WAIT` on its wake word ([`crate::wake`]), which every
-//! notifier of every attached listener bumps, with the time to the nearest deadline or tick as
-//! the timeout. Woken, it takes the wake-ups and the mask of the listeners notified since, then
-//! checks those listeners without blocking (a few atomic operations each, no syscall; the
-//! first pass checks them all) and calls back. Because the wake-ups are taken *before* the
+//! notifier of every attached input bumps, with the time to the nearest deadline or tick as
+//! the timeout. Woken, it takes the wake-ups and the mask of the inputs notified since, then
+//! calls back: an inbox whose bit is set at once (its outboxes ring it directly,
+//! [`crate::direct`]: the bit is the event), a listener whose bit is set once it took its events
+//! without blocking (a few atomic operations, no syscall). The first pass calls every inbox back
+//! and checks every listener: samples may predate the loop. Because the wake-ups are taken *before* the
 //! listeners are checked, a notify that lands during the check or the callbacks makes the next
 //! wait return at once: no wake-up is lost, and events coalesce (never assume one wake-up per
 //! sample).
@@ -101,11 +104,34 @@ impl Shutdown {
     }
 }
 
-/// What an attachment waits for; a listener's with its bit of the wake word's `ready` mask (all
+/// Where an input's wake-ups come from.
+#[derive(Clone, Copy)]
+pub enum Source<'a> {
+    /// An iceoryx2 listener of [`Ipc`] (a bell's, or a raw subscriber's): on its bit the loop
+    /// takes its events (`try_wait`) and calls back if there were any.
+    Listener(&'a Listener<Ipc>),
+    /// A slot of the thread's wake word that is rung directly (an [`crate::Inbox`], see
+    /// [`crate::direct`]), by its [`crate::wake::WakeSlot`] id: its bit is the event.
+    Slot(u128),
+}
+
+/// What a [`WaitSet`] can wait on.
+pub trait Waitable {
+    /// Where its wake-ups come from.
+    fn source(&self) -> Source<'_>;
+}
+
+impl Waitable for Listener<Ipc> {
+    fn source(&self) -> Source<'_> {
+        Source::Listener(self)
+    }
+}
+
+/// What an attachment waits for; an input's with its bit of the wake word's `ready` mask (all
 /// bits: checked on every wake-up).
 enum Kind<'a> {
-    Notification(&'a Listener<Ipc>, u64),
-    Deadline(&'a Listener<Ipc>, Duration, u64),
+    Notification(Source<'a>, u64),
+    Deadline(Source<'a>, Duration, u64),
     Interval(Duration),
 }
 
@@ -160,11 +186,15 @@ impl<'a> WaitSet<'a> {
         })
     }
 
-    /// `listener`'s bit of the wake word's `ready` mask; all bits for a listener that joined
-    /// another wake word (made by another thread: then it is checked on every wake-up, and its
-    /// notifications wake that thread, see [`crate::wake`]).
-    fn mask_of(&self, listener: &Listener<Ipc>) -> u64 {
-        self.wake.mask_of(listener.id().value()).unwrap_or(u64::MAX)
+    /// An input's bit of the wake word's `ready` mask; all bits for an input that joined
+    /// another wake word (made by another thread: then it is checked, or called back, on every
+    /// wake-up, and its notifications wake that thread, see [`crate::wake`]).
+    fn mask_of(&self, source: Source<'_>) -> u64 {
+        let id = match source {
+            Source::Listener(l) => l.id().value(),
+            Source::Slot(id) => id,
+        };
+        self.wake.mask_of(id).unwrap_or(u64::MAX)
     }
 
     fn push(&self, k: Kind<'a>) -> Guard {
@@ -173,22 +203,28 @@ impl<'a> WaitSet<'a> {
         Guard { index: a.len() - 1 }
     }
 
-    /// Calls back with [`AttachmentId::has_event_from`] when `listener` is notified.
-    pub fn attach_notification(&self, listener: &'a Listener<Ipc>) -> Result<Guard, AttachError> {
-        Ok(self.push(Kind::Notification(listener, self.mask_of(listener))))
+    /// Calls back with [`AttachmentId::has_event_from`] when `input` (an [`crate::Inbox`], a
+    /// listener) is notified.
+    pub fn attach_notification<W: Waitable + ?Sized>(
+        &self,
+        input: &'a W,
+    ) -> Result<Guard, AttachError> {
+        let source = input.source();
+        Ok(self.push(Kind::Notification(source, self.mask_of(source))))
     }
 
     /// Like [`WaitSet::attach_notification`], and with [`AttachmentId::has_missed_deadline`]
     /// when `deadline` passed without a notification (then again every `deadline`).
-    pub fn attach_deadline(
+    pub fn attach_deadline<W: Waitable + ?Sized>(
         &self,
-        listener: &'a Listener<Ipc>,
+        input: &'a W,
         deadline: Duration,
     ) -> Result<Guard, AttachError> {
         if deadline.is_zero() {
             return Err(AttachError("a deadline must be longer than zero"));
         }
-        Ok(self.push(Kind::Deadline(listener, deadline, self.mask_of(listener))))
+        let source = input.source();
+        Ok(self.push(Kind::Deadline(source, deadline, self.mask_of(source))))
     }
 
     /// Calls back with [`AttachmentId::has_event_from`] every `period` (once when several
@@ -281,13 +317,13 @@ where
                 missed: false,
             };
             match kind {
-                Kind::Notification(l, mask) => {
-                    if ready & mask != 0 && take_events(l)? {
+                Kind::Notification(src, mask) => {
+                    if ready & mask != 0 && take_events(src)? {
                         fired.push(event);
                     }
                 }
-                Kind::Deadline(l, d, mask) => {
-                    if ready & mask != 0 && take_events(l)? {
+                Kind::Deadline(src, d, mask) => {
+                    if ready & mask != 0 && take_events(src)? {
                         fired.push(event);
                         due[index] = Some(now + *d);
                     } else if let Some(t) = due[index]
@@ -329,11 +365,16 @@ where
     }
 }
 
-/// Consumes a listener's pending events; returns whether there was any.
-fn take_events(l: &Listener<Ipc>) -> Result<bool, NodeError> {
-    l.try_wait(|_| {})
-        .map(|n| n > 0)
-        .map_err(|_| NodeError::Event)
+/// Consumes an input's pending events (its bit was set); returns whether there was any. A
+/// directly rung slot's bit is its event.
+fn take_events(src: &Source<'_>) -> Result<bool, NodeError> {
+    match src {
+        Source::Listener(l) => l
+            .try_wait(|_| {})
+            .map(|n| n > 0)
+            .map_err(|_| NodeError::Event),
+        Source::Slot(_) => Ok(true),
+    }
 }
 
 #[cfg(test)]
@@ -364,19 +405,17 @@ mod tests {
             .unwrap();
         let ws = ctx.waitset().unwrap();
         let masks = [
-            ws.mask_of(a.listener()),
-            ws.mask_of(b.listener()),
-            ws.mask_of(c.listener()),
+            ws.mask_of(a.source()),
+            ws.mask_of(b.source()),
+            ws.mask_of(c.source()),
         ];
         for m in masks {
             assert_eq!(m.count_ones(), 1, "a slot of its own: {m:#x}");
         }
         assert_eq!((masks[0] | masks[1] | masks[2]).count_ones(), 3);
-        let ga = ws.attach_notification(a.listener()).unwrap();
-        let gb = ws
-            .attach_deadline(b.listener(), Duration::from_secs(30))
-            .unwrap();
-        let gc = ws.attach_notification(c.listener()).unwrap();
+        let ga = ws.attach_notification(&a).unwrap();
+        let gb = ws.attach_deadline(&b, Duration::from_secs(30)).unwrap();
+        let gc = ws.attach_notification(&c).unwrap();
         let stall = ws.attach_interval(Duration::from_secs(10)).unwrap();
         // An irregular order of inputs (a linear congruential sequence), fixed before the
         // feeder starts: the loop knows what is coming and stops at the last sample of each
@@ -479,9 +518,7 @@ mod tests {
                 .publish(&topics::HEADING, NodeRole::Orientation)
                 .unwrap();
             let ws = ctx.waitset().unwrap();
-            let g = ws
-                .attach_deadline(pings.listener(), Duration::from_secs(10))
-                .unwrap();
+            let g = ws.attach_deadline(&pings, Duration::from_secs(10)).unwrap();
             tx.send(()).unwrap();
             let mut seen = 0u64;
             run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
@@ -502,9 +539,7 @@ mod tests {
         });
         rx.recv().unwrap();
         let ws = ctx.waitset().unwrap();
-        let g = ws
-            .attach_deadline(pongs.listener(), Duration::from_secs(10))
-            .unwrap();
+        let g = ws.attach_deadline(&pongs, Duration::from_secs(10)).unwrap();
         let mut answered = 0u64;
         ping.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.0).unwrap();
         run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
@@ -598,7 +633,7 @@ mod tests {
             let inbox = ctx.subscribe(&topics::COMMAND).unwrap();
             let ws = ctx.waitset().unwrap();
             let g = ws
-                .attach_deadline(inbox.listener(), Duration::from_millis(100))
+                .attach_deadline(&inbox, Duration::from_millis(100))
                 .unwrap();
             tx.send(()).unwrap();
             let mut seqs = Vec::new();

@@ -22,6 +22,9 @@
 //!   (the listeners after the 63rd share the last bit), also recorded in its management block.
 //! - A notifier, when it connects to a listener, maps that file; a notify is then
 //!   `ready |= slot bit`, `pending += 1` and, only if the thread sleeps, `FUTEX_WAKE`.
+//! - An [`crate::Inbox`] is no listener: it takes a [`WakeSlot`] of its thread's word and
+//!   registers it with its topic, whose outboxes ring it the same way without iceoryx2's event
+//!   service in between ([`crate::direct`]). Bells and raw iceoryx2 listeners use the event.
 //! - The thread waits on the one word for all its inputs ([`crate::waitloop::WaitSet`]) with a
 //!   timeout (the nearest deadline or interval), then takes `pending` and the `ready` mask and
 //!   checks, without blocking, only the listeners whose bits are set: a wake-up costs the
@@ -96,6 +99,8 @@ struct SlotTable {
 pub struct Wake {
     map: Mapping,
     name: String,
+    /// The number `n` of `<prefix>wake_<pid>_<n>` (the creator's side; 0 for a view).
+    number: u32,
     owner: bool,
     slots: Mutex<SlotTable>,
 }
@@ -116,7 +121,7 @@ impl Wake {
         static NEXT: AtomicU32 = AtomicU32::new(0);
         loop {
             let n = NEXT.fetch_add(1, Ordering::Relaxed);
-            let name = format!("{prefix}wake_{}_{n}", std::process::id());
+            let name = Self::name_of(prefix, std::process::id(), n);
             if name.len() > NAME_CAP {
                 return Err(std::io::Error::other(format!(
                     "wake word name {name:?} is longer than {NAME_CAP} bytes"
@@ -142,6 +147,7 @@ impl Wake {
                 Ok(map) => Ok(Self {
                     map,
                     name,
+                    number: n,
                     owner: true,
                     slots: Mutex::default(),
                 }),
@@ -168,6 +174,7 @@ impl Wake {
         Ok(Self {
             map: Mapping::new(&file, WAKE_FILE_LEN)?,
             name: name.to_string(),
+            number: 0,
             owner: false,
             slots: Mutex::default(),
         })
@@ -176,6 +183,16 @@ impl Wake {
     /// The file name in `/dev/shm`.
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The file name of wake word `n` of process `pid` in the domain with `prefix`.
+    pub fn name_of(prefix: &str, pid: u32, n: u32) -> String {
+        format!("{prefix}wake_{pid}_{n}")
+    }
+
+    /// The number `n` of this wake word's name `<prefix>wake_<pid>_<n>` (the creator's side).
+    pub fn number(&self) -> u32 {
+        self.number
     }
 
     fn shared(&self) -> &WakeShared {
@@ -350,6 +367,46 @@ pub struct WakeWaiter {
 impl Drop for WakeWaiter {
     fn drop(&mut self) {
         self.wake.leave(self.id);
+    }
+}
+
+/// A thread's slot for an input that is not an iceoryx2 listener: a direct inbox
+/// ([`crate::direct`]), whose outboxes ring the wake word with [`WakeSlot::mask`] themselves.
+/// Dropping it frees the slot.
+#[derive(Debug)]
+pub struct WakeSlot {
+    waiter: WakeWaiter,
+    mask: u64,
+}
+
+impl WakeSlot {
+    /// Joins the calling thread's wake word in the domain with `prefix`.
+    pub fn join(prefix: &str) -> std::io::Result<Self> {
+        // Ids of their own, with the top bit set: an iceoryx2 listener id's top 32 bits are its
+        // process's count of ids made, which never reaches 2^31.
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let id = (1u128 << 127) | u128::from(NEXT.fetch_add(1, Ordering::Relaxed));
+        let wake = thread_wake(prefix)?;
+        let mask = 1u64 << wake.join(id);
+        Ok(Self {
+            waiter: WakeWaiter { wake, id },
+            mask,
+        })
+    }
+
+    /// The id the thread's wait set knows this slot by.
+    pub fn id(&self) -> u128 {
+        self.waiter.id
+    }
+
+    /// The slot's bit of the wake word's `ready` mask.
+    pub fn mask(&self) -> u64 {
+        self.mask
+    }
+
+    /// The wake word.
+    pub fn wake(&self) -> &Wake {
+        &self.waiter.wake
     }
 }
 
