@@ -28,9 +28,10 @@
 //!   outbox sees the registration and rings, or the inbox registered later and its first pass
 //!   finds the sample (all sequentially consistent).
 //!
-//! Crashes: a killed inbox leaves its slot live. Outboxes ring its wake word, which nobody waits
-//! on, until the run's cleanup removes the file (then they skip it); an inbox that finds no free
-//! slot takes over the live slots of processes that no longer exist.
+//! Crashes: a killed inbox leaves its slot live. Outboxes that read the registry again (after any
+//! claim or release, such as the restarted process's) skip the slots of processes that no longer
+//! exist; until then they ring a wake word nobody waits on, which is harmless. An inbox that
+//! finds no free slot takes over the live slots of processes that no longer exist.
 #![allow(unsafe_code)]
 
 use crate::sys::{AtomicsOnly, Mapping};
@@ -276,8 +277,8 @@ impl Fanout {
 
     /// Reads the live slots (generation `g` was loaded before) into the targets, keeping the
     /// wake words already mapped. A slot that changes while it is read bumps the generation, so
-    /// the next notify reads again; a wake word that no longer exists (its process is gone and
-    /// the run's cleanup ran) is skipped.
+    /// the next notify reads again. The slots of processes that are gone (killed: they could
+    /// not release them) and wake words that cannot be opened are skipped.
     fn refresh(&mut self, g: u32) {
         let page = self.registry.page();
         let mut live: Vec<(u32, u32, u64)> = Vec::new();
@@ -290,6 +291,9 @@ impl Fanout {
                 s.wake_n.load(Ordering::SeqCst),
             );
             let mask = s.mask.load(Ordering::SeqCst);
+            if process_gone(key.0) {
+                continue;
+            }
             match live.iter_mut().find(|l| (l.0, l.1) == key) {
                 Some(l) => l.2 |= mask,
                 None => live.push((key.0, key.1, mask)),
@@ -368,8 +372,8 @@ mod tests {
         cleanup(&p);
     }
 
-    /// A slot left live by a process that is gone is rung harmlessly until its wake word is
-    /// removed, and taken over when the registry is full.
+    /// A slot left live by a process that is gone is not rung (even while its wake word is
+    /// still there), and is taken over when the registry is full.
     #[test]
     fn a_dead_inboxs_slot_is_skipped_and_taken_over_when_full() {
         let p = prefix("dead");
@@ -388,7 +392,10 @@ mod tests {
             s.state.store(LIVE, Ordering::SeqCst);
         }
         page.generation.fetch_add(1, Ordering::SeqCst);
-        // The dead slots' wake word does not exist: nothing to ring.
+        // The dead process's wake word is still there (no cleanup ran yet).
+        let left = std::path::Path::new(SHM_DIR).join(Wake::name_of(&p, dead, 999_999));
+        std::fs::write(&left, vec![0u8; PAGE]).unwrap();
+        assert!(Wake::open(&Wake::name_of(&p, dead, 999_999)).is_ok());
         let mut out = Fanout::open(&p, svc).unwrap();
         assert_eq!(out.targets(), 0);
         let mine = Registration::register(&p, svc, &w, 0b10).unwrap();
