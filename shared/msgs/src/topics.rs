@@ -97,21 +97,32 @@ impl<T> Clone for Topic<T> {
 }
 impl<T> Copy for Topic<T> {}
 
-/// The merged laser sweep ([`Scan`]): 10 Hz, latest value. The data-path buffers (scan,
-/// detections, estimates, commands) hold 8 samples: a consumer delayed by up to 8 periods (8 ms
-/// at 1 kHz, on a shared CPU) catches up instead of losing samples (`lodestar bench`).
-pub const SCAN: Topic<Scan> = Topic::new("lodestar/scan/points", Qos::stream(8));
+/// Samples each data-path topic (scan, detections, estimates, commands) buffers per subscriber:
+/// a consumer stopped for up to this many periods (128 ms at 1 kHz: this VM's stalls reach
+/// 100 ms) catches up instead of losing samples. Measured with `lodestar bench` at 1 kHz while
+/// `lodestar-landmarks` was stopped (SIGSTOP) for 20 / 50 ms: with 8 it lost 14 / 44 samples,
+/// with 64 none; with 128, none at 50 and 100 ms either. The cost is shared memory (the scan's segment: 8 subscribers × 130 samples ×
+/// 18.7 KB ≈ 19 MB), not time: freed samples are reused first.
+pub const DATA_PATH_BUFFER: usize = 128;
+
+/// The merged laser sweep ([`Scan`]): 10 Hz (1 kHz in `lodestar bench`), latest value, a
+/// [`DATA_PATH_BUFFER`] deep.
+pub const SCAN: Topic<Scan> = Topic::new("lodestar/scan/points", Qos::stream(DATA_PATH_BUFFER));
 /// Landmark detections ([`LandmarkObservation`]): one per scan.
-pub const LANDMARK: Topic<LandmarkObservation> =
-    Topic::new("lodestar/landmarks/detections", Qos::stream(8));
+pub const LANDMARK: Topic<LandmarkObservation> = Topic::new(
+    "lodestar/landmarks/detections",
+    Qos::stream(DATA_PATH_BUFFER),
+);
 /// Heading estimates ([`HeadingEstimate`]): one per detection.
-pub const HEADING: Topic<HeadingEstimate> =
-    Topic::new("lodestar/orientation/estimate", Qos::stream(8));
+pub const HEADING: Topic<HeadingEstimate> = Topic::new(
+    "lodestar/orientation/estimate",
+    Qos::stream(DATA_PATH_BUFFER),
+);
 /// The plan ([`Plan`]): per goal, kept for late subscribers.
 pub const PLAN: Topic<Plan> = Topic::new("lodestar/plan/trajectory", Qos::state(2));
 /// Velocity commands ([`VelocityCommand`]): the control cycle.
 pub const COMMAND: Topic<VelocityCommand> =
-    Topic::new("lodestar/control/wheel_cmd", Qos::stream(8));
+    Topic::new("lodestar/control/wheel_cmd", Qos::stream(DATA_PATH_BUFFER));
 /// Odometry of the base ([`Odometry`]): 10 Hz (P3-DX SIP) or per simulation step.
 pub const ODOMETRY: Topic<Odometry> = Topic::new("lodestar/motor/odometry", Qos::stream(8));
 /// Simulator ground truth ([`GroundTruth`]): per simulation step, buffered for recorders (64

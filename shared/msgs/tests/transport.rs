@@ -377,7 +377,9 @@ fn a_slow_consumer_gets_the_latest_and_never_blocks_the_producer() {
     let ch = topics::COMMAND.open(&node).unwrap();
     let sub = ch.subscriber().unwrap();
     let publ = ch.publisher().unwrap();
-    for seq in 0..50u64 {
+    let buffer = topics::COMMAND.qos().subscriber_max_buffer_size as u64;
+    let n = buffer + 42;
+    for seq in 0..n {
         let c = VelocityCommand {
             header: Header::source(seq, NodeRole::Control, seq, seq),
             ..command()
@@ -386,8 +388,7 @@ fn a_slow_consumer_gets_the_latest_and_never_blocks_the_producer() {
     }
     let mut seqs = Vec::new();
     sub.drain(|c| seqs.push(c.header.seq)).unwrap();
-    let buffer = topics::COMMAND.qos().subscriber_max_buffer_size as u64;
-    let expect: Vec<u64> = (50 - buffer..50).collect();
+    let expect: Vec<u64> = (n - buffer..n).collect();
     assert_eq!(seqs, expect);
     assert_eq!(sub.latest().unwrap(), None);
 }
