@@ -24,7 +24,7 @@ use lodestar_algo::laser::Scan as AlgoScan;
 use lodestar_msgs::{HeadingEstimate, NodeRole, Sample, VelocityCommand, topics};
 use lodestar_node::{
     Domain, Flow, Inbox, Ipc, NodeEnv, NodeError, Outbox, ServiceConfig, Shutdown, Stamp, WaitSet,
-    waitloop,
+    Waitable, waitloop,
 };
 use lodestar_testkit::{CountingAlloc, allocations};
 use std::time::Duration;
@@ -142,12 +142,42 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
     domain.remove_all();
 }
 
+/// The allocations of 1000 wake-ups of lodestar's wait loop on `input` (with a deadline
+/// attached, as in the services), each publishing the next sample from the callback (`send`:
+/// it wakes this very thread's loop) after taking the samples (`drain`).
+fn loop_allocations<W: Waitable>(
+    node: &Node<Ipc>,
+    input: &W,
+    mut send: impl FnMut(),
+    mut drain: impl FnMut(),
+) -> u64 {
+    let ws = WaitSet::new(node).unwrap();
+    let g = ws.attach_deadline(input, Duration::from_secs(1)).unwrap();
+    let mut wakes = 0;
+    allocations(|| {
+        send();
+        waitloop::run::<NodeError>(node, &ws, &Shutdown::callback_only(), |id| {
+            assert!(id.has_event_from(&g), "no deadline can pass here");
+            drain();
+            wakes += 1;
+            if wakes == 1000 {
+                return Ok(Flow::Stop);
+            }
+            send();
+            Ok(Flow::Continue)
+        })
+        .unwrap();
+    })
+}
+
 #[test]
 fn issue_6_listener_and_waitset_allocations_are_as_measured() {
     let (node, domain) = test_node("wait");
     let t = topics::HEADING.open(&node).unwrap();
     let (p, s) = (t.publisher().unwrap(), t.subscriber().unwrap());
-    let publish = || p.publish(&HeadingEstimate::ZEROED).unwrap();
+    let publish = || {
+        p.publish(&HeadingEstimate::ZEROED).unwrap();
+    };
     // A single listener waited on directly (its thread's wake word).
     let step = || {
         publish();
@@ -194,56 +224,25 @@ fn issue_6_listener_and_waitset_allocations_are_as_measured() {
     eprintln!("send/notify/drain/receive per 1000: {parts:?}");
     // lodestar's wait loop: 1000 wake-ups, each publishing the next sample from the callback
     // (the notify wakes this very thread's loop), with a deadline attached as in the services.
-    let ws = WaitSet::new(&node).unwrap();
-    let g = ws
-        .attach_deadline(&s.listener, Duration::from_secs(1))
-        .unwrap();
-    let mut wakes = 0;
-    let waitset = allocations(|| {
-        publish();
-        waitloop::run::<NodeError>(&node, &ws, &Shutdown::callback_only(), |id| {
-            assert!(id.has_event_from(&g), "no deadline can pass here");
-            while s.receive().unwrap().is_some() {}
-            wakes += 1;
-            if wakes == 1000 {
-                return Ok(Flow::Stop);
-            }
-            publish();
-            Ok(Flow::Continue)
-        })
-        .unwrap();
+    let waitset = loop_allocations(&node, &s.listener, publish, || {
+        while s.receive().unwrap().is_some() {}
     });
     eprintln!(
-        "allocations per wake-up: listener.timed_wait {}, wait loop {} for {wakes} wake-ups",
+        "allocations per wake-up: listener.timed_wait {}, wait loop {waitset} for 1000 wake-ups",
         listener as f64 / 1000.0,
-        waitset
     );
     // The services' ports: an outbox ringing an inbox of this thread directly, in the loop.
     let mut out = Outbox::open(&node, &topics::COMMAND, NodeRole::Control).unwrap();
     let inbox = Inbox::open(&node, &topics::COMMAND).unwrap();
-    let ws2 = WaitSet::new(&node).unwrap();
-    let g2 = ws2.attach_deadline(&inbox, Duration::from_secs(1)).unwrap();
-    let mut send = || {
+    out.send(Stamp::Source(0), 0, |_| {}).unwrap(); // the first send reads the registry
+    while inbox.receive().unwrap().is_some() {}
+    let send = || {
         out.send(Stamp::Source(0), 0, |c| c.v_m_s = 0.1).unwrap();
     };
-    send(); // the first send reads the registry
-    while inbox.receive().unwrap().is_some() {}
-    let mut wakes = 0;
-    let direct = allocations(|| {
-        send();
-        waitloop::run::<NodeError>(&node, &ws2, &Shutdown::callback_only(), |id| {
-            assert!(id.has_event_from(&g2), "no deadline can pass here");
-            while inbox.receive().unwrap().is_some() {}
-            wakes += 1;
-            if wakes == 1000 {
-                return Ok(Flow::Stop);
-            }
-            send();
-            Ok(Flow::Continue)
-        })
-        .unwrap();
+    let direct = loop_allocations(&node, &inbox, send, || {
+        while inbox.receive().unwrap().is_some() {}
     });
-    eprintln!("allocations of the direct ports in the wait loop: {direct} for {wakes} wake-ups");
+    eprintln!("allocations of the direct ports in the wait loop: {direct} for 1000 wake-ups");
     // One per send (iceoryx2's loan), nothing in notify, timed_wait, try_wait or receive.
     assert_eq!(parts, [1000, 0, 0, 0]);
     assert_eq!(listener, 1000, "publish + Listener::timed_wait + receive");
@@ -258,9 +257,7 @@ fn issue_6_listener_and_waitset_allocations_are_as_measured() {
         1000 + 2,
         "1000 × (outbox send + direct ring + wake-up + receive) + the loop's setup"
     );
-    drop(ws2);
     drop((inbox, out));
-    drop(ws);
     drop((p, s, t, node));
     domain.remove_all();
     assert!(domain.shm_files().is_empty());
