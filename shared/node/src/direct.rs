@@ -275,6 +275,48 @@ impl Fanout {
         Ok(())
     }
 
+    /// Reads the registry again if it changed since the last read, and returns the inboxes that
+    /// joined since (each receiving thread's new bits), to ring with [`Fanout::ring`] once they
+    /// can find what they are rung for (a late subscriber's history: see
+    /// [`crate::Outbox::update_connections`]). Allocates only when the registry changed.
+    pub fn refresh_new(&mut self) -> Vec<(u32, u32, u64)> {
+        let g = self.registry.page().generation.load(Ordering::SeqCst);
+        if g == self.seen {
+            return Vec::new();
+        }
+        let before: Vec<(u32, u32, u64)> = self
+            .targets
+            .iter()
+            .map(|t| (t.pid, t.wake_n, t.mask))
+            .collect();
+        self.refresh(g);
+        self.targets
+            .iter()
+            .filter_map(|t| {
+                let old = before
+                    .iter()
+                    .find(|b| (b.0, b.1) == (t.pid, t.wake_n))
+                    .map_or(0, |b| b.2);
+                let new = t.mask & !old;
+                (new != 0).then_some((t.pid, t.wake_n, new))
+            })
+            .collect()
+    }
+
+    /// Rings the inboxes `new` names (from [`Fanout::refresh_new`]) with only their bits.
+    pub fn ring(&self, new: &[(u32, u32, u64)]) -> std::io::Result<()> {
+        for &(pid, wake_n, bits) in new {
+            if let Some(t) = self
+                .targets
+                .iter()
+                .find(|t| (t.pid, t.wake_n) == (pid, wake_n))
+            {
+                t.wake.notify_mask(bits)?;
+            }
+        }
+        Ok(())
+    }
+
     /// Reads the live slots (generation `g` was loaded before) into the targets, keeping the
     /// wake words already mapped. A slot that changes while it is read bumps the generation, so
     /// the next notify reads again. The slots of processes that are gone (killed: they could
@@ -368,7 +410,15 @@ mod tests {
         assert_eq!(again.slot, slot, "the freed slot is reused");
         out.notify().unwrap();
         assert_eq!((w1.take(), w2.take()), (0b001, 0b010));
-        drop((early, again, elsewhere, out, w1, w2));
+        // Only the inboxes that joined since the last read are named, with their new bits.
+        assert!(out.refresh_new().is_empty(), "nothing changed");
+        let late = Registration::register(&p, svc, &w1, 0b1000).unwrap();
+        let new = out.refresh_new();
+        assert_eq!(new.len(), 1);
+        assert_eq!(new[0].2, 0b1000, "{new:?}");
+        out.ring(&new).unwrap();
+        assert_eq!((w1.take(), w2.take()), (0b1000, 0));
+        drop((early, again, elsewhere, late, out, w1, w2));
         cleanup(&p);
     }
 

@@ -137,14 +137,18 @@ impl<T: Sample> Outbox<T> {
     }
 
     /// Hands the topic's history (its last sample, for topics that keep one) to subscribers
-    /// that connected since the last send, and rings the inboxes registered since; without it
-    /// a late subscriber sees the last plan only when the next one is sent.
+    /// that connected since the last send and rings the inboxes that registered since (only
+    /// those: it is cheap to call on every input); without it a late subscriber sees the last
+    /// plan only when the next one is sent.
     pub fn update_connections(&mut self) -> Result<(), NodeError> {
         use iceoryx2::port::update_connections::UpdateConnections;
+        // The registry first: an inbox registers after its subscriber exists, so iceoryx2's
+        // connections, updated next, include every inbox found here.
+        let new = self.fanout.refresh_new();
         self.port
             .update_connections()
             .map_err(|_| NodeError::Send)?;
-        self.fanout.notify().map_err(|_| NodeError::Event)
+        self.fanout.ring(&new).map_err(|_| NodeError::Event)
     }
 
     /// The receiving threads this outbox rang on its last send (one per thread, however many of

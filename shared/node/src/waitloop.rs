@@ -621,6 +621,50 @@ mod tests {
         );
     }
 
+    /// A subscriber that comes after the plan was sent gets it from the topic's history when the
+    /// publisher updates its connections, and is rung for it: a loop already blocked wakes and
+    /// finds the plan (without the ring it would sleep into the 10 s stall check).
+    #[test]
+    fn a_late_inbox_is_rung_for_the_history_update_connections_hands_it() {
+        use lodestar_msgs::Plan;
+        let env = NodeEnv::standalone("planner");
+        let domain = env.domain.clone();
+        let ctx = Ctx::new(env).unwrap();
+        let mut plans = ctx.publish(&topics::PLAN, NodeRole::Plan).unwrap();
+        plans.send(Stamp::Source(7), 7, |p| p.plan_id = 42).unwrap();
+        let mut lenv = NodeEnv::standalone("late");
+        lenv.domain = domain.clone();
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let late = std::thread::spawn(move || {
+            let ctx = Ctx::new(lenv).unwrap();
+            let inbox = ctx.subscribe(&topics::PLAN).unwrap();
+            let ws = ctx.waitset().unwrap();
+            let g = ws.attach_notification(&inbox).unwrap();
+            let stall = ws.attach_interval(Duration::from_secs(10)).unwrap();
+            tx.send(()).unwrap();
+            let mut got = None;
+            run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
+                assert!(!id.has_event_from(&stall), "never rung for the plan");
+                if id.has_event_from(&g) {
+                    inbox.for_each(|p: &Plan| got = Some(p.plan_id))?;
+                }
+                Ok(if got.is_some() {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                })
+            })
+            .unwrap();
+            got
+        });
+        rx.recv().unwrap();
+        std::thread::sleep(Duration::from_millis(100)); // let the late loop block (test pacing)
+        plans.update_connections().unwrap();
+        assert_eq!(late.join().unwrap(), Some(42));
+        drop((plans, ctx));
+        domain.remove_all();
+    }
+
     /// Two nodes in threads, one fresh domain: samples flow with their header, the deadline
     /// watchdog fires when the producer goes quiet, the shutdown event ends the loop.
     #[test]
