@@ -657,8 +657,8 @@ watchdog_periods = 3
 record_path = "{motor_rec}"
 record_capacity = {capacity}
 
-# Started last: its listeners come after the data path's, and a notifier wakes listeners in
-# the order they subscribed (the command wakes the motor bridge before the supervisor).
+# Started last: its inboxes come after the data path's, and an outbox rings inboxes in the
+# order they registered (the command wakes the motor bridge before the supervisor).
 [[process]]
 id = "supervisor"
 binary = "lodestar-supervisor"
