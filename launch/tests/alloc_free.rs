@@ -21,7 +21,7 @@
 use iceoryx2::prelude::*;
 use lodestar_algo::detector::tracker::{Tracker, TrackerConfig};
 use lodestar_algo::laser::Scan as AlgoScan;
-use lodestar_msgs::{HeadingEstimate, NodeRole, Sample, VelocityCommand, topics};
+use lodestar_msgs::{HeadingEstimate, NodeRole, Sample, Topic, VelocityCommand, topics};
 use lodestar_node::{
     Domain, Flow, Inbox, Ipc, NodeEnv, NodeError, Outbox, ServiceConfig, Shutdown, Stamp, WaitSet,
     Waitable, waitloop,
@@ -42,25 +42,21 @@ fn test_node(test: &str) -> (Node<Ipc>, Domain) {
     (node, domain)
 }
 
+/// The sending and receiving ends of `topic`, as the services open them.
+fn ports<T: Sample>(node: &Node<Ipc>, topic: &Topic<T>, role: NodeRole) -> (Outbox<T>, Inbox<T>) {
+    (
+        Outbox::open(node, topic, role).unwrap(),
+        Inbox::open(node, topic).unwrap(),
+    )
+}
+
 #[test]
 fn issue_6_data_path_allocates_only_iceoryx2_loans() {
     let (node, domain) = test_node("path");
-    let (mut scan_p, scan_s) = (
-        Outbox::open(&node, &topics::SCAN, NodeRole::Scan).unwrap(),
-        Inbox::open(&node, &topics::SCAN).unwrap(),
-    );
-    let (mut lm_p, lm_s) = (
-        Outbox::open(&node, &topics::LANDMARK, NodeRole::Landmarks).unwrap(),
-        Inbox::open(&node, &topics::LANDMARK).unwrap(),
-    );
-    let (mut hd_p, hd_s) = (
-        Outbox::open(&node, &topics::HEADING, NodeRole::Orientation).unwrap(),
-        Inbox::open(&node, &topics::HEADING).unwrap(),
-    );
-    let (mut cmd_p, cmd_s) = (
-        Outbox::open(&node, &topics::COMMAND, NodeRole::Control).unwrap(),
-        Inbox::open(&node, &topics::COMMAND).unwrap(),
-    );
+    let (mut scan_p, scan_s) = ports(&node, &topics::SCAN, NodeRole::Scan);
+    let (mut lm_p, lm_s) = ports(&node, &topics::LANDMARK, NodeRole::Landmarks);
+    let (mut hd_p, hd_s) = ports(&node, &topics::HEADING, NodeRole::Orientation);
+    let (mut cmd_p, cmd_s) = ports(&node, &topics::COMMAND, NodeRole::Control);
 
     let env = NodeEnv::standalone("alloc");
     let lm_cfg = lodestar_landmarks::Config::from_env(&env).unwrap();

@@ -14,7 +14,7 @@ use iceoryx2::prelude::ZeroCopySend;
 ///   (the paper's θ̂ − π/2; convert through [`convert`](crate::convert)). Continuous, not wrapped.
 /// - Header: derived from the landmark observation that produced it.
 /// - It carries that observation's reading (`landmark_*`, body frame as in
-///   [`LandmarkObservation`](crate::LandmarkObservation)): the controller needs the pair
+///   [`LandmarkObservation`]): the controller needs the pair
 ///   (reading, θ̂) of one scan, and one sample holds it whole, so no consumer has to match two
 ///   topics by stamp.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]

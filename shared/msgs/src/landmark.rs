@@ -46,13 +46,13 @@ pub struct LandmarkObservation {
 }
 
 const _: () = assert!(size_of::<LandmarkObservation>() == 216);
+const _: () = assert!(align_of::<LandmarkObservation>() == 8);
 
 /// A reading (its [`LandmarkStatus`] as a `u8`, its body-frame centre) is a usable detection:
 /// status detected and finite coordinates. For the observation and the estimate that carries it.
 pub(crate) fn is_detection(status: u8, x_m: f64, y_m: f64) -> bool {
     status == LandmarkStatus::Detected as u8 && x_m.is_finite() && y_m.is_finite()
 }
-const _: () = assert!(align_of::<LandmarkObservation>() == 8);
 
 impl_sample!(
     LandmarkObservation,

@@ -101,8 +101,9 @@ impl<T> Copy for Topic<T> {}
 /// a consumer stopped for up to this many periods (128 ms at 1 kHz: this VM's stalls reach
 /// 100 ms) catches up instead of losing samples. Measured with `lodestar bench` at 1 kHz while
 /// `lodestar-landmarks` was stopped (SIGSTOP) for 20 / 50 ms: with 8 it lost 14 / 44 samples,
-/// with 64 none; with 128, none at 50 and 100 ms either. The cost is shared memory (the scan's segment: 8 subscribers × 130 samples ×
-/// 18.7 KB ≈ 19 MB), not time: freed samples are reused first.
+/// with 64 none; with 128, none at 50 and 100 ms either. The cost is shared memory (the scan's
+/// segment: 8 subscribers × 130 samples × 18.7 KB ≈ 19 MB), not time: freed samples are reused
+/// first.
 pub const DATA_PATH_BUFFER: usize = 128;
 
 /// The merged laser sweep ([`Scan`]): 10 Hz (1 kHz in `lodestar bench`), latest value, a
@@ -407,28 +408,7 @@ impl<S: Service, T: Sample> TopicPublisher<S, T> {
     /// Loans a sample zero-filled in place, lets `fill` write it (no stack copy of the payload),
     /// sends and notifies; returns the number of subscribers reached.
     pub fn publish_with(&self, fill: impl FnOnce(&mut T)) -> Result<usize, PublishError> {
-        self.fill_and_send(self.loan()?, fill)
-    }
-
-    /// Loans a sample holding a copy of `value` (one pass over the payload, no zero-fill), lets
-    /// `fill` change it in place (the header, say), sends and notifies; returns the number of
-    /// subscribers reached. For samples written whole, such as a scan from a template.
-    pub fn publish_copy_with(
-        &self,
-        value: &T,
-        fill: impl FnOnce(&mut T),
-    ) -> Result<usize, PublishError> {
-        let sample =
-            crate::sample::loan_copy(&self.publisher, value).map_err(PublishError::Loan)?;
-        self.fill_and_send(sample, fill)
-    }
-
-    /// Lets `fill` write the loaned `sample`, sends it and notifies.
-    fn fill_and_send(
-        &self,
-        mut sample: SampleMut<S, T, ()>,
-        fill: impl FnOnce(&mut T),
-    ) -> Result<usize, PublishError> {
+        let mut sample = self.loan()?;
         fill(sample.payload_mut());
         let n = sample.send().map_err(PublishError::Send)?;
         self.notify()?;

@@ -328,10 +328,9 @@ fn scan_in_place<S: Service>(node: &Node<S>) {
     template.beam_count = 3;
     template.range_m[..3].copy_from_slice(&[1.0, 2.0, 3.0]);
     let h = Header::source(9, NodeRole::Scan, 1_000, 1_100);
-    assert_eq!(
-        publ.publish_copy_with(&template, |s| s.header = h).unwrap(),
-        1
-    );
+    let mut copy = lodestar_msgs::loan_copy(&publ.publisher, &template).unwrap();
+    copy.payload_mut().header = h;
+    assert_eq!(copy.send().unwrap(), 1);
     let got = sub.receive().unwrap().expect("a copied scan");
     let mut expect = template.clone();
     expect.header = h;

@@ -36,7 +36,6 @@
 
 use crate::sys::{AtomicsOnly, Mapping};
 use crate::wake::Wake;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// Where registries live (as iceoryx2's shared memory).
@@ -123,17 +122,10 @@ fn file_name(prefix: &str, service: &str) -> String {
     format!("{prefix}inboxes_{h:016x}")
 }
 
-/// Whether process `pid` is gone (so its slots may be taken over).
+/// Whether the process `pid` of a filled slot is gone (so its slots may be skipped or taken
+/// over).
 fn process_gone(pid: u32) -> bool {
-    let Ok(pid) = libc::pid_t::try_from(pid) else {
-        return false;
-    };
-    if pid <= 0 {
-        return false;
-    }
-    // SAFETY: kill(2) with signal 0 only checks that the process exists.
-    let r = unsafe { libc::kill(pid, 0) };
-    r != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH)
+    i32::try_from(pid).is_ok_and(|p| p > 0 && !crate::domain::pid_alive(p))
 }
 
 /// An inbox's entry in its topic's registry; dropping it frees the slot.
@@ -222,7 +214,9 @@ struct Target {
     wake_n: u32,
     /// The bits of this thread's inboxes of the topic.
     mask: u64,
-    wake: Arc<Wake>,
+    /// The bits of `mask` that joined since the thread was last rung ([`Fanout::ring_fresh`]).
+    fresh: u64,
+    wake: Wake,
 }
 
 /// An outbox's view of its topic's inboxes: the wake words to ring.
@@ -254,64 +248,46 @@ impl Fanout {
             targets: Vec::new(),
         };
         f.refresh(seen);
+        // Fresh means joined since this outbox looked: none yet.
+        for t in &mut f.targets {
+            t.fresh = 0;
+        }
         Ok(f)
     }
 
     /// The receiving threads (wake words) rung per notify.
-    pub fn targets(&self) -> usize {
+    #[cfg(test)]
+    fn targets(&self) -> usize {
         self.targets.len()
     }
 
     /// Rings every registered inbox's wake word (call it after the sample was sent). Reads the
     /// registry again only when it changed since the last call.
     pub fn notify(&mut self) -> std::io::Result<()> {
-        let g = self.registry.page().generation.load(Ordering::SeqCst);
-        if g != self.seen {
-            self.refresh(g);
-        }
-        for t in &self.targets {
+        self.update();
+        for t in &mut self.targets {
+            t.fresh = 0;
             t.wake.notify_mask(t.mask)?;
         }
         Ok(())
     }
 
-    /// Reads the registry again if it changed since the last read, and returns the inboxes that
-    /// joined since (each receiving thread's new bits), to ring with [`Fanout::ring`] once they
-    /// can find what they are rung for (a late subscriber's history: see
-    /// [`crate::Outbox::update_connections`]). Allocates only when the registry changed.
-    pub fn refresh_new(&mut self) -> Vec<(u32, u32, u64)> {
+    /// Reads the registry again if it changed since the last read (the only time a fan-out
+    /// allocates); the inboxes that joined since are then [`Fanout::ring_fresh`]'s to ring.
+    pub fn update(&mut self) {
         let g = self.registry.page().generation.load(Ordering::SeqCst);
-        if g == self.seen {
-            return Vec::new();
+        if g != self.seen {
+            self.refresh(g);
         }
-        let before: Vec<(u32, u32, u64)> = self
-            .targets
-            .iter()
-            .map(|t| (t.pid, t.wake_n, t.mask))
-            .collect();
-        self.refresh(g);
-        self.targets
-            .iter()
-            .filter_map(|t| {
-                let old = before
-                    .iter()
-                    .find(|b| (b.0, b.1) == (t.pid, t.wake_n))
-                    .map_or(0, |b| b.2);
-                let new = t.mask & !old;
-                (new != 0).then_some((t.pid, t.wake_n, new))
-            })
-            .collect()
     }
 
-    /// Rings the inboxes `new` names (from [`Fanout::refresh_new`]) with only their bits.
-    pub fn ring(&self, new: &[(u32, u32, u64)]) -> std::io::Result<()> {
-        for &(pid, wake_n, bits) in new {
-            if let Some(t) = self
-                .targets
-                .iter()
-                .find(|t| (t.pid, t.wake_n) == (pid, wake_n))
-            {
-                t.wake.notify_mask(bits)?;
+    /// Rings only the inboxes that joined since they were last rung, once they can find what
+    /// they are rung for (a late subscriber's history: see
+    /// [`crate::Outbox::update_connections`]).
+    pub fn ring_fresh(&mut self) -> std::io::Result<()> {
+        for t in &mut self.targets {
+            if t.fresh != 0 {
+                t.wake.notify_mask(std::mem::take(&mut t.fresh))?;
             }
         }
         Ok(())
@@ -343,10 +319,14 @@ impl Fanout {
         }
         let mut old = std::mem::take(&mut self.targets);
         for (pid, wake_n, mask) in live {
-            let wake = match old.iter().position(|t| (t.pid, t.wake_n) == (pid, wake_n)) {
-                Some(k) => old.swap_remove(k).wake,
+            // A thread already rung keeps its mapping; its new bits are fresh.
+            let (wake, fresh) = match old.iter().position(|t| (t.pid, t.wake_n) == (pid, wake_n)) {
+                Some(k) => {
+                    let t = old.swap_remove(k);
+                    (t.wake, t.fresh | (mask & !t.mask))
+                }
                 None => match Wake::open(&Wake::name_of(&self.prefix, pid, wake_n)) {
-                    Ok(w) => Arc::new(w),
+                    Ok(w) => (w, mask),
                     Err(_) => continue,
                 },
             };
@@ -354,6 +334,7 @@ impl Fanout {
                 pid,
                 wake_n,
                 mask,
+                fresh,
                 wake,
             });
         }
@@ -410,14 +391,17 @@ mod tests {
         assert_eq!(again.slot, slot, "the freed slot is reused");
         out.notify().unwrap();
         assert_eq!((w1.take(), w2.take()), (0b001, 0b010));
-        // Only the inboxes that joined since the last read are named, with their new bits.
-        assert!(out.refresh_new().is_empty(), "nothing changed");
+        // Only the inboxes that joined since they were last rung are rung fresh, with their
+        // own bits.
+        out.update();
+        out.ring_fresh().unwrap();
+        assert_eq!((w1.take(), w2.take()), (0, 0), "nothing joined");
         let late = Registration::register(&p, svc, &w1, 0b1000).unwrap();
-        let new = out.refresh_new();
-        assert_eq!(new.len(), 1);
-        assert_eq!(new[0].2, 0b1000, "{new:?}");
-        out.ring(&new).unwrap();
+        out.update();
+        out.ring_fresh().unwrap();
         assert_eq!((w1.take(), w2.take()), (0b1000, 0));
+        out.ring_fresh().unwrap();
+        assert_eq!(w1.take(), 0, "rung once");
         drop((early, again, elsewhere, late, out, w1, w2));
         cleanup(&p);
     }

@@ -144,63 +144,48 @@ impl<T: Sample> Outbox<T> {
         use iceoryx2::port::update_connections::UpdateConnections;
         // The registry first: an inbox registers after its subscriber exists, so iceoryx2's
         // connections, updated next, include every inbox found here.
-        let new = self.fanout.refresh_new();
+        self.fanout.update();
         self.port
             .update_connections()
             .map_err(|_| NodeError::Send)?;
-        self.fanout.ring(&new).map_err(|_| NodeError::Event)
-    }
-
-    /// The receiving threads this outbox rang on its last send (one per thread, however many of
-    /// its inboxes subscribe).
-    pub fn receivers(&self) -> usize {
-        self.fanout.targets()
+        self.fanout.ring_fresh().map_err(|_| NodeError::Event)
     }
 }
 
-/// The receiving end of a topic: a subscriber, rung directly by the topic's outboxes through
-/// its thread's wake word (attach the inbox itself to that thread's wait set).
+/// The receiving end of a topic: a subscriber (a [`Reader`]), rung directly by the topic's
+/// outboxes through its thread's wake word (attach the inbox itself to that thread's wait set).
 pub struct Inbox<T: Sample> {
-    name: &'static str,
     // Declaration order is drop order: unregistered first, then the subscriber goes, then the
     // wake word slot is freed.
     _registration: Registration,
-    port: Subscriber<Ipc, T, ()>,
+    reader: Reader<T>,
     slot: WakeSlot,
-    _channel: Channel<Ipc, T>,
 }
 
 impl<T: Sample> Inbox<T> {
     /// Opens `topic` for receiving. Wait on it in the thread that opened it.
     pub fn open(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, NodeError> {
-        let channel = open_channel(node, topic)?;
-        let port = channel
-            .pubsub
-            .subscriber_builder()
-            .create()
-            .map_err(|e| NodeError::setup("subscriber", (topic.name(), e)))?;
+        let reader = Reader::open(node, topic)?;
         let prefix = prefix_of(node)?;
         let slot = WakeSlot::join(&prefix).map_err(|e| NodeError::setup("inbox (wake word)", e))?;
         // After the subscriber exists: an outbox that sees the registration reaches it.
         let registration = Registration::register(&prefix, topic.name(), slot.wake(), slot.mask())
             .map_err(|e| NodeError::setup("topic registry", (topic.name(), e)))?;
         Ok(Self {
-            name: topic.name(),
             _registration: registration,
-            port,
+            reader,
             slot,
-            _channel: channel,
         })
     }
 
     /// The topic name.
     pub fn name(&self) -> &'static str {
-        self.name
+        self.reader.name()
     }
 
     /// The next received sample, oldest first (zero copy).
     pub fn receive(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
-        self.port.receive().map_err(|_| NodeError::Receive)
+        self.reader.receive()
     }
 
     /// Takes every pending sample, keeping only the newest (latest-value consumers).
@@ -214,7 +199,7 @@ impl<T: Sample> Inbox<T> {
 
     /// Calls `f` on every pending sample, oldest first. Returns the count.
     pub fn for_each(&self, f: impl FnMut(&T)) -> Result<usize, NodeError> {
-        each_sample(|| self.receive(), f)
+        self.reader.for_each(f)
     }
 }
 
@@ -255,7 +240,7 @@ impl<T: Sample> Reader<T> {
             .pubsub
             .subscriber_builder()
             .create()
-            .map_err(|e| NodeError::setup("subscriber", e.to_string()))?;
+            .map_err(|e| NodeError::setup("subscriber", (topic.name(), e)))?;
         Ok(Self {
             name: topic.name(),
             port,

@@ -1,12 +1,12 @@
 //! The one blocking loop of every process, and its [`WaitSet`].
 //!
-//! Attach each input (an [`crate::Inbox`], a [`crate::Doorbell`]'s listener) to the [`WaitSet`]
-//! — with [`WaitSet::attach_deadline`] where
-//! staleness matters (the watchdog: the callback sees [`AttachmentId::has_missed_deadline`] when
-//! no event came for that long), [`WaitSet::attach_interval`] for a periodic tick — and hand it
-//! to [`run`]. On each wake-up the callback is called once per attachment that has something
-//! (an event, a missed deadline, a due tick) and drains that input's subscriber. SIGINT and
-//! SIGTERM end the loop ([`LoopExit::Interrupt`], [`LoopExit::Terminate`]); so does a ring on the optional
+//! Attach each input (an [`crate::Inbox`], a [`crate::Doorbell`]'s listener) to the
+//! [`WaitSet`] — with [`WaitSet::attach_deadline`] where staleness matters (the watchdog: the
+//! callback sees [`AttachmentId::has_missed_deadline`] when no event came for that long),
+//! [`WaitSet::attach_interval`] for a periodic tick — and hand it to [`run`]. On each wake-up
+//! the callback is called once per attachment that has something (an event, a missed deadline,
+//! a due tick) and drains that input's subscriber. SIGINT and SIGTERM end the loop
+//! ([`LoopExit::Interrupt`], [`LoopExit::Terminate`]); so does a ring on the optional
 //! [`Shutdown`] event (tests stop a service in a thread with it). No sleeps, no polling.
 //!
 //! # Mechanism
@@ -16,10 +16,10 @@
 //! calls back: an inbox whose bit is set at once (its outboxes ring it directly,
 //! [`crate::direct`]: the bit is the event), a listener whose bit is set once it took its events
 //! without blocking (a few atomic operations, no syscall). The first pass calls every inbox back
-//! and checks every listener: samples may predate the loop. Because the wake-ups are taken *before* the
-//! listeners are checked, a notify that lands during the check or the callbacks makes the next
-//! wait return at once: no wake-up is lost, and events coalesce (never assume one wake-up per
-//! sample).
+//! and checks every listener: samples may predate the loop. Because the wake-ups are taken
+//! *before* the inputs are checked, a notify that lands during the check or the callbacks makes
+//! the next wait return at once: no wake-up is lost, and events coalesce (never assume one
+//! wake-up per sample).
 //!
 //! The same attachment API as iceoryx2's WaitSet (which needs file-descriptor events:
 //! [`crate::wake::Ipc`]'s are futexes), with the same deadline and interval semantics: a
@@ -176,10 +176,8 @@ impl<'a> WaitSet<'a> {
     /// A wait set for the calling thread's listeners in `node`'s domain. Listeners must have
     /// been created by this thread ([`crate::wake`]).
     pub fn new(node: &Node<Ipc>) -> Result<Self, NodeError> {
-        let prefix = node.config().global.prefix;
-        let prefix = std::str::from_utf8(prefix.as_bytes())
-            .map_err(|e| NodeError::setup("waitset (prefix)", e))?;
-        let wake = thread_wake(prefix).map_err(|e| NodeError::setup("waitset (wake word)", e))?;
+        let prefix = crate::port::prefix_of(node)?;
+        let wake = thread_wake(&prefix).map_err(|e| NodeError::setup("waitset (wake word)", e))?;
         Ok(Self {
             wake,
             attachments: RefCell::new(Vec::new()),
@@ -385,9 +383,9 @@ mod tests {
     use lodestar_msgs::{HeadingEstimate, NodeRole, VelocityCommand, topics};
     use std::time::Duration;
 
-    /// Each listener of a loop has its own bit of the wake word's mask, and a loop with several
+    /// Each input of a loop has its own bit of the wake word's mask, and a loop with several
     /// inputs, fed from another thread in an irregular order, sees the last sample of every
-    /// input: checking only the notified inputs leaves no event unnoticed (a lost one would stall
+    /// input: calling back only the notified inputs leaves no event unnoticed (a lost one would stall
     /// the loop until the stall interval fails the test).
     #[test]
     fn a_loop_with_several_inputs_checks_the_notified_ones_and_misses_none() {
@@ -622,8 +620,9 @@ mod tests {
     }
 
     /// A subscriber that comes after the plan was sent gets it from the topic's history when the
-    /// publisher updates its connections, and is rung for it: a loop already blocked wakes and
-    /// finds the plan (without the ring it would sleep into the 10 s stall check).
+    /// publisher updates its connections, and is rung for it: a loop that has been through its
+    /// first pass without the plan wakes and finds it (without the ring it would sleep into the
+    /// 10 s stall check).
     #[test]
     fn a_late_inbox_is_rung_for_the_history_update_connections_hands_it() {
         use lodestar_msgs::Plan;
@@ -641,12 +640,15 @@ mod tests {
             let ws = ctx.waitset().unwrap();
             let g = ws.attach_notification(&inbox).unwrap();
             let stall = ws.attach_interval(Duration::from_secs(10)).unwrap();
-            tx.send(()).unwrap();
             let mut got = None;
             run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |id| {
                 assert!(!id.has_event_from(&stall), "never rung for the plan");
                 if id.has_event_from(&g) {
                     inbox.for_each(|p: &Plan| got = Some(p.plan_id))?;
+                    // The first pass calls every input back: the history is not here yet.
+                    if got.is_none() {
+                        let _ = tx.send(());
+                    }
                 }
                 Ok(if got.is_some() {
                     Flow::Stop
@@ -657,8 +659,9 @@ mod tests {
             .unwrap();
             got
         });
-        rx.recv().unwrap();
-        std::thread::sleep(Duration::from_millis(100)); // let the late loop block (test pacing)
+        // After the late loop's first pass (it found nothing): only a ring wakes it now.
+        rx.recv()
+            .expect("the late loop's first pass found the plan: history came by itself");
         plans.update_connections().unwrap();
         assert_eq!(late.join().unwrap(), Some(42));
         drop((plans, ctx));
