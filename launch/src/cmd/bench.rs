@@ -4,8 +4,8 @@
 //!
 //! # Method
 //! - **The graph** (generated, `bench.toml` in a scratch directory): `scan` in `mode = "bench"`
-//!   (a synthetic sweep of `--beams` beams published at `--rate`, paced by `clock_nanosleep`
-//!   to absolute deadlines in the source only) → `landmarks` → `orientation` → `controller` →
+//!   (a synthetic sweep of `--beams` beams published at `--rate`, paced by a periodic timer
+//!   ticking at absolute times, in the source only) → `landmarks` → `orientation` → `controller` →
 //!   `motor-bridge`, plus the `supervisor` (it plans once the landmark is seen, so the
 //!   controller commands). The processes are the real services, started by `lodestar launch`
 //!   (`--timeout` = the round's measured time + 3 s for the start-up) in a domain of their own,

@@ -1,10 +1,10 @@
 //! The bench scan source (`mode = "bench"`, used by `lodestar bench`): instead of ray casting at
 //! the simulator's pose, one synthetic sweep of `beams` beams (one sensor at the robot's centre,
 //! 240° field of view, the mission's landmark cylinder in front of a 4 m circular wall) published
-//! at a fixed rate. The source alone paces: `clock_nanosleep` to absolute deadlines
-//! `start + i / rate` (no drift); `rate_hz = 0` publishes back to back (saturation). Every sent
-//! sample's stamp is kept (preallocated) and written to `record_path` at the end, so the bench
-//! can count drops.
+//! at a fixed rate. The source alone paces: a periodic timer ticking at absolute times
+//! `start + i / rate` (no drift; re-armed by the kernel, `lodestar_node::sys::Periodic`);
+//! `rate_hz = 0` publishes back to back (saturation). Every sent sample's stamp is kept
+//! (preallocated) and written to `record_path` at the end, so the bench can count drops.
 //!
 //! `mode = "recorder"`: an extra subscriber of the scan (the recorder and viewer of issue 6's
 //! fan-out 3): woken through the WaitSet like every consumer, it drains the scans and keeps
@@ -100,18 +100,31 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
     } else {
         0
     };
-    let start = lodestar_msgs::monotonic_now_ns() + period_ns;
+    // Ticks at `start + i / rate`, re-armed by the kernel when they fire, so that nothing is
+    // armed between a publish and the next wait (see `sys::Periodic`).
+    let mut timer = if period_ns > 0 {
+        let start = lodestar_msgs::monotonic_now_ns() + period_ns;
+        Some(
+            sys::Periodic::start(start, period_ns)
+                .map_err(|e| NodeError::setup("pacing timer", e))?,
+        )
+    } else {
+        None
+    };
     let mut i: u64 = 0;
     let exit = loop {
         // SIGINT/SIGTERM (lodestar's handler, installed by the wait above): a flag, read once
-        // per sample; a signal also cuts the pacing sleep short.
+        // per sample; a signal also cuts the pacing wait short.
         match sys::termination_signal() {
             None => {}
             Some(sys::SIGINT) => break LoopExit::Interrupt,
             Some(_) => break LoopExit::Terminate,
         }
-        if period_ns > 0 {
-            sys::sleep_until_ns(start + i * period_ns);
+        if let Some(t) = &mut timer {
+            let ticked = t.wait().map_err(|e| NodeError::setup("pacing timer", e))?;
+            if !ticked {
+                continue; // a signal: checked above
+            }
         }
         let now = lodestar_msgs::monotonic_now_ns();
         // The sweep is written whole: copied into the loan in one pass (no zero-fill first).

@@ -240,7 +240,7 @@ impl TryFrom<String> for Transport {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Rate {
-    /// A fixed rate, paced by `clock_nanosleep` to absolute deadlines in the source only.
+    /// A fixed rate, paced by a periodic timer (absolute ticks) in the source only.
     Hz(f64),
     /// Back to back: the next sample as soon as the previous one is sent (iceoryx2 drops the
     /// oldest where a consumer lags; UDS blocks the sender instead).

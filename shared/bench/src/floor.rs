@@ -9,7 +9,6 @@
 use crate::config::{Pin, Rate};
 use crate::procs::{ProcError, Procs};
 use crate::report::Summary;
-use crate::stage::Pacer;
 use crate::sys::{EventFd, SharedPage, available_cpus, futex_wait, futex_wake, pin_to_cpu};
 use core::sync::atomic::{AtomicU32, Ordering};
 use hdrhistogram::Histogram;
@@ -211,9 +210,14 @@ pub fn run_side(spec: &FloorSpec) -> std::io::Result<()> {
         Side::Ping => {
             let n = usize::try_from(spec.total.saturating_sub(spec.warmup) * 2).unwrap_or(0);
             let mut samples: Vec<u64> = Vec::with_capacity(n);
-            let pacer = Pacer::start(spec.rate_hz);
+            // Absolute deadlines slept to after each round trip (the timer is armed outside
+            // the measured trip): `start + i / rate`.
+            let start = monotonic_now_ns();
+            let period = spec.rate_hz.map(|h| 1e9 / h);
             for i in 0..spec.total {
-                pacer.wait_for(i);
+                if let Some(p) = period {
+                    crate::sys::sleep_until_ns(start + (p * i as f64) as u64);
+                }
                 page.u64_slot(AB_STAMP)
                     .store(monotonic_now_ns(), Ordering::SeqCst);
                 ab.signal()?;

@@ -393,9 +393,9 @@ fn source<S: Service>(node: &Node<S>, spec: &StageSpec) -> Result<StageReport, I
     let template = bench_scan(spec.beams);
     announce_ready().map_err(err("ready"))?;
     await_go().map_err(err("go"))?;
-    let pacer = Pacer::start(spec.rate_hz);
+    let mut pacer = Pacer::start(spec.rate_hz).map_err(err("pacing timer"))?;
     for seq in 0..spec.samples {
-        pacer.wait_for(seq);
+        pacer.wait().map_err(err("pacing timer"))?;
         out.send_with(|s| {
             *s = *template;
             let now = monotonic_now_ns();

@@ -433,27 +433,34 @@ pub fn dispatch<C: Consumers>(spec: &StageSpec, c: C) -> Result<StageReport, C::
     }
 }
 
-/// The source's pacing: absolute deadlines `start + i / rate` (none at saturation).
-#[derive(Debug, Clone, Copy)]
+/// The source's pacing: ticks at absolute times `start + i / rate` (none at saturation), from a
+/// periodic timer the kernel re-arms (`lodestar_node::sys::Periodic`), as the graph's bench
+/// source paces: nothing is armed between a publish and the next wait.
+#[derive(Debug)]
 pub struct Pacer {
-    start_ns: u64,
-    period_ns: Option<f64>,
+    timer: Option<lodestar_node::sys::Periodic>,
 }
 
 impl Pacer {
-    /// Starts now at `rate_hz` (`None`: saturation).
-    pub fn start(rate_hz: Option<f64>) -> Self {
-        Self {
-            start_ns: monotonic_now_ns(),
-            period_ns: rate_hz.map(|h| 1e9 / h),
-        }
+    /// Starts now at `rate_hz` (`None`: saturation): the first sample is due at once.
+    pub fn start(rate_hz: Option<f64>) -> std::io::Result<Self> {
+        let timer = match rate_hz {
+            Some(h) => Some(lodestar_node::sys::Periodic::start(
+                monotonic_now_ns(),
+                ((1e9 / h).round() as u64).max(1),
+            )?),
+            None => None,
+        };
+        Ok(Self { timer })
     }
 
-    /// Blocks (clock_nanosleep, absolute) until sample `i` is due.
-    pub fn wait_for(&self, i: u64) {
-        if let Some(p) = self.period_ns {
-            crate::sys::sleep_until_ns(self.start_ns + (p * i as f64) as u64);
+    /// Blocks until the next sample is due (at once while earlier ones are owed); signals do
+    /// not cut the wait short (the stages end on their stop marker).
+    pub fn wait(&mut self) -> std::io::Result<()> {
+        if let Some(t) = &mut self.timer {
+            while !t.wait()? {}
         }
+        Ok(())
     }
 }
 

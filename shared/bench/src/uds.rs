@@ -149,9 +149,9 @@ fn source(spec: &StageSpec) -> io::Result<StageReport> {
     let mut scan = bench_scan(spec.beams);
     announce_ready()?;
     await_go()?;
-    let pacer = Pacer::start(spec.rate_hz);
+    let mut pacer = Pacer::start(spec.rate_hz)?;
     for seq in 0..spec.samples {
-        pacer.wait_for(seq);
+        pacer.wait()?;
         let now = monotonic_now_ns();
         scan.header = Header::source(seq, spec.role(), now, now);
         out.send(&*scan)?;

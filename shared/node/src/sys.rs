@@ -1,9 +1,9 @@
 //! The few operating-system calls that std does not offer: blocking and waiting for termination
 //! signals (the launcher), the processes' termination handler that wakes their waiting loops,
 //! futex wait and wake, shared mappings, sending a signal to a pid, and asking the kernel to
-//! signal a child when the launcher dies, CPU affinity, an absolute-deadline sleep for paced
-//! sources, and the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations,
-//! this module holds the crate's `unsafe` code.
+//! signal a child when the launcher dies, CPU affinity, a periodic timer for paced sources, and
+//! the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations, this module
+//! holds the crate's `unsafe` code.
 #![allow(unsafe_code)]
 
 use std::process::Command;
@@ -175,24 +175,91 @@ pub fn nice_of(pid: u32) -> std::io::Result<i32> {
     }
 }
 
-/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (an absolute deadline: pacing does not
-/// drift); returns at once for a deadline in the past, early (`false`) if a signal arrived.
-/// For paced sources only (the bench scan source): the data path never sleeps.
-pub fn sleep_until_ns(deadline_ns: u64) -> bool {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is a live timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
-    let rc = unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        )
-    };
-    rc != libc::EINTR
+/// A periodic `CLOCK_MONOTONIC` timer (a `timerfd`) for paced sources: ticks at `first_ns`,
+/// `first_ns + period_ns`, … (absolute, so pacing does not drift).
+///
+/// Unlike a `clock_nanosleep` to each deadline, the kernel re-arms the timer itself when it
+/// fires, so a source that publishes and then waits arms nothing after its publish. That
+/// matters on one CPU: the rest of the source's turn after its publish (all of it, or what is
+/// left when the consumer preempts it on its wake-up) mostly runs before the pipeline's next
+/// stage, and arming a timer there (programming the clock event device, a VM exit in a guest:
+/// about 8 µs on the machine of the README's figures) lands on the pipeline's critical path.
+#[derive(Debug)]
+pub struct Periodic {
+    fd: std::os::fd::OwnedFd,
+    /// Ticks read from the timer but not yet taken by [`Periodic::wait`].
+    owed: u64,
+}
+
+impl Periodic {
+    /// A timer whose first tick is at `first_ns` (`CLOCK_MONOTONIC`; in the past: at once) and
+    /// then every `period_ns` (> 0).
+    pub fn start(first_ns: u64, period_ns: u64) -> std::io::Result<Self> {
+        use std::os::fd::FromRawFd;
+        if period_ns == 0 {
+            return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+        }
+        let ts = |ns: u64| libc::timespec {
+            tv_sec: (ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (ns % 1_000_000_000) as libc::c_long,
+        };
+        // A first tick of 0 would disarm the timer: the earliest meaningful time instead.
+        let spec = libc::itimerspec {
+            it_interval: ts(period_ns),
+            it_value: ts(first_ns.max(1)),
+        };
+        // SAFETY: plain integer arguments; the descriptor is owned below.
+        let fd = unsafe { libc::timerfd_create(libc::CLOCK_MONOTONIC, libc::TFD_CLOEXEC) };
+        if fd < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: `fd` was just created and is owned by nothing else.
+        let fd = unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) };
+        // SAFETY: `spec` is a live itimerspec; the old-value pointer may be null.
+        let rc = unsafe {
+            libc::timerfd_settime(
+                std::os::fd::AsRawFd::as_raw_fd(&fd),
+                libc::TFD_TIMER_ABSTIME,
+                &spec,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        Ok(Self { fd, owed: 0 })
+    }
+
+    /// Blocks until the next tick is due and takes it: at once while earlier ticks are owed (a
+    /// source that fell behind catches up, one sample per tick, as with absolute deadlines).
+    /// `Ok(false)` if a signal interrupted the wait (no tick taken).
+    pub fn wait(&mut self) -> std::io::Result<bool> {
+        if self.owed == 0 {
+            let mut buf = [0u8; 8];
+            // SAFETY: `buf` is 8 writable bytes, the size a timerfd read needs.
+            let n = unsafe {
+                libc::read(
+                    std::os::fd::AsRawFd::as_raw_fd(&self.fd),
+                    buf.as_mut_ptr().cast(),
+                    buf.len(),
+                )
+            };
+            if n < 0 {
+                let e = std::io::Error::last_os_error();
+                return if e.raw_os_error() == Some(libc::EINTR) {
+                    Ok(false)
+                } else {
+                    Err(e)
+                };
+            }
+            if n != 8 {
+                return Err(std::io::Error::from(std::io::ErrorKind::UnexpectedEof));
+            }
+            self.owed = u64::from_ne_bytes(buf);
+        }
+        self.owed = self.owed.saturating_sub(1);
+        Ok(true)
+    }
 }
 
 /// User + system CPU time of process `pid` so far, nanoseconds (`/proc/PID/stat`, clock-tick
@@ -409,6 +476,40 @@ impl Drop for SignalWake {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ticks are never early (tick `k` at or after `first + k·period`), and a reader that fell
+    /// behind takes the ticks it owes without waiting, one per call, then waits again.
+    #[test]
+    fn a_periodic_timer_is_never_early_and_owes_missed_ticks() {
+        let now = || lodestar_msgs::monotonic_now_ns();
+        let period = 5_000_000;
+        let first = now() + period;
+        let mut t = Periodic::start(first, period).unwrap();
+        for k in 0..3 {
+            assert!(t.wait().unwrap());
+            assert!(now() >= first + k * period, "tick {k} early");
+        }
+        // Fall 4+ periods behind: the next read finds at least 4 expirations.
+        std::thread::sleep(std::time::Duration::from_nanos(4 * period + period / 2));
+        assert!(t.wait().unwrap());
+        let owed = t.owed;
+        assert!(owed >= 3, "owed {owed}");
+        for _ in 0..owed {
+            assert!(t.wait().unwrap());
+        }
+        assert_eq!(t.owed, 0);
+        // Every tick taken so far is tick `k` in order; the next is never before its time.
+        let k = 3 + 1 + owed;
+        assert!(t.wait().unwrap());
+        assert!(now() >= first + k * period, "tick {k} early");
+        // A first tick in the past fires at once; a zero period is refused.
+        let mut p = Periodic::start(1, period).unwrap();
+        assert!(p.wait().unwrap());
+        assert_eq!(
+            Periodic::start(first, 0).unwrap_err().kind(),
+            std::io::ErrorKind::InvalidInput
+        );
+    }
 
     #[test]
     fn nice_is_set_on_another_process_and_checked() {
