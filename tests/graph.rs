@@ -20,6 +20,9 @@
 //! - `issue_7_*`: the device options (`--urg-front/--urg-rear/--base`) set the robot graphs'
 //!   ports before the services' checks, and `--lockstep` is refused up front on device graphs.
 //!   (The robot-emulated mission itself: `services/emulators/tests/emulators_process.rs`.)
+//! - `bench_measures_the_graph_the_uds_chain_and_the_floor`: `lodestar bench` as a user runs it
+//!   (`--json --out DIR`): both pipelines measured over the four hops with no drop at 200 Hz, the
+//!   floor measured, the SVG written, nothing left in /dev/shm.
 
 use lodestar_tests::*;
 use std::time::Duration;
@@ -746,4 +749,99 @@ fn issue_7_device_options_pass_the_check_and_lockstep_is_refused_on_devices() {
         err.contains("--urg-front") && err.contains("lodestar-urg"),
         "{err}"
     );
+}
+
+#[test]
+fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
+    let _serial = serial();
+    build_binaries();
+    let shm_before = lodestar_node::domain::shm_files_with_prefix("lodestar_");
+    let out = std::env::temp_dir().join(format!("lodestar-bench-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let rate = 200.0;
+    let run = std::process::Command::new(bin_dir().join("lodestar"))
+        .args([
+            "bench",
+            "--rate",
+            "200",
+            "--duration",
+            "1",
+            "--rounds",
+            "1",
+            "--json",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run lodestar bench");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "lodestar bench failed:\n{stderr}");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let last = stdout.lines().last().expect("output");
+    let v: serde_json::Value = serde_json::from_str(last).expect("the last line is JSON");
+    let runs = v["runs"].as_array().expect("runs");
+    let transports: Vec<&str> = runs
+        .iter()
+        .filter_map(|r| r["transport"].as_str())
+        .collect();
+    assert_eq!(transports, ["iceoryx2", "uds-bincode"], "{last}");
+    let stages = [
+        "scan",
+        "landmarks",
+        "orientation",
+        "controller",
+        "motor-bridge",
+    ];
+    for r in runs {
+        let t = r["transport"].as_str().unwrap();
+        assert_eq!(r["hops"], 4, "{t}");
+        assert_eq!(r["rate_hz"], rate, "{t}");
+        assert_eq!(
+            (r["beams"].as_u64(), r["subscribers"].as_u64()),
+            (Some(1024), Some(1))
+        );
+        assert_eq!(r["pin"], "same", "{t}");
+        // 1 s at 200 Hz after the warm-up, every command measured, none lost.
+        let samples = r["samples"].as_u64().unwrap();
+        assert!((150..=210).contains(&samples), "{t}: {samples} samples");
+        assert_eq!(r["dropped"], 0, "{t}");
+        let e2e = &r["e2e_ns"];
+        let (p50, p99, max) = (
+            e2e["p50"].as_u64(),
+            e2e["p99"].as_u64(),
+            e2e["max"].as_u64(),
+        );
+        assert!(
+            matches!((p50, p99, max), (Some(a), Some(b), Some(c)) if 0 < a && a <= b && b <= c),
+            "{t}: {e2e}"
+        );
+        let hops = r["per_hop_ns"].as_array().unwrap();
+        assert_eq!(hops.len(), 4, "{t}");
+        if t == "iceoryx2" {
+            // The graph's hops are named after its processes.
+            for (k, h) in hops.iter().enumerate() {
+                assert_eq!(
+                    (h["from"].as_str(), h["to"].as_str()),
+                    (Some(stages[k]), Some(stages[k + 1]))
+                );
+            }
+        }
+        // End to end is the sum of the hops, sample by sample, so its median is at least the
+        // largest hop's.
+        let largest = hops.iter().filter_map(|h| h["p50"].as_u64()).max().unwrap();
+        assert!(p50.unwrap() >= largest, "{t}: e2e p50 below a hop's");
+    }
+    assert!(
+        v["floor_one_way_ns"]["p50"].as_u64().is_some_and(|f| f > 0),
+        "{last}"
+    );
+    let svg = std::fs::read_to_string(out.join("bench.svg")).expect("bench.svg written");
+    assert!(svg.contains("<svg"), "not an SVG");
+    let shm_after = lodestar_node::domain::shm_files_with_prefix("lodestar_");
+    let new: Vec<_> = shm_after
+        .iter()
+        .filter(|f| !shm_before.contains(f))
+        .collect();
+    assert!(new.is_empty(), "left in /dev/shm: {new:?}");
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -46,6 +46,7 @@ pub const BINARIES: &[&str] = &[
     "lodestar-urg",
     "lodestar-arcos",
     "lodestar-emulators",
+    "lodestar-bench",
 ];
 
 /// Builds the launcher and the process binaries in this profile (once per test binary).
