@@ -20,6 +20,9 @@
 //! - `issue_7_*`: the device options (`--urg-front/--urg-rear/--base`) set the robot graphs'
 //!   ports before the services' checks, and `--lockstep` is refused up front on device graphs.
 //!   (The robot-emulated mission itself: `services/emulators/tests/emulators_process.rs`.)
+//! - `rt_priority_runs_the_process_under_sched_fifo_or_refuses_to_start`: a graph's
+//!   `rt_priority` is the process's SCHED_FIFO priority where the launcher may set it; elsewhere
+//!   the launch stops with the reason (exit code 1) and nothing is left running.
 //! - `bench_measures_the_graph_the_uds_chain_and_the_floor`: `lodestar bench` as a user runs it
 //!   (`--json --out DIR`): both pipelines measured over the four hops with no drop at 200 Hz, the
 //!   floor measured, the SVG written, nothing left in /dev/shm.
@@ -844,4 +847,51 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
         .collect();
     assert!(new.is_empty(), "left in /dev/shm: {new:?}");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn rt_priority_runs_the_process_under_sched_fifo_or_refuses_to_start() {
+    let _serial = serial();
+    let graph = std::env::temp_dir().join(format!("lodestar-rt-{}.toml", std::process::id()));
+    std::fs::write(
+        &graph,
+        r#"[graph]
+name = "rt"
+
+[[process]]
+id = "bridge"
+binary = "lodestar-motor-bridge"
+subscribes = ["lodestar/operator/command"]
+publishes = ["lodestar/motor/wheel_cmd"]
+rt_priority = 21
+"#,
+    )
+    .unwrap();
+    let prefix = unique_prefix("rt");
+    let permitted = lodestar_node::sys::probe_fifo(21).is_ok();
+    let run = Launch::start(graph.to_str().unwrap(), &["--timeout", "20"], &prefix);
+    if permitted {
+        let pid = run
+            .child_pid("bridge", Duration::from_secs(30))
+            .expect("bridge started");
+        run.wait_line("started bridge (pid", Duration::from_secs(5))
+            .filter(|l| l.contains("SCHED_FIFO 21"))
+            .expect("the launcher says so");
+        assert_eq!(lodestar_node::sys::rt_priority_of(pid).unwrap(), Some(21));
+        signal(run.pid(), lodestar_node::sys::SIGINT);
+        let f = run.finish(Duration::from_secs(30));
+        assert_eq!(f.status.code(), Some(130), "{}", f.stderr_text());
+        assert!(!alive(pid), "bridge still running");
+    } else {
+        let f = run.finish(Duration::from_secs(30));
+        let err = f.stderr_text();
+        assert_eq!(f.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("cannot set rt_priority 21 (SCHED_FIFO)") && err.contains("CAP_SYS_NICE"),
+            "{err}"
+        );
+    }
+    let left = lodestar_node::domain::shm_files_with_prefix(&prefix);
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    let _ = std::fs::remove_file(&graph);
 }

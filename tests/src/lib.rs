@@ -204,7 +204,9 @@ impl Launch {
     /// The pid of process `id`, from the launcher's "started ID (pid N)" line.
     pub fn child_pid(&self, id: &str, timeout: Duration) -> Option<u32> {
         let l = self.wait_line(&format!("[launch] started {id} (pid "), timeout)?;
-        l.rsplit("pid ").next()?.trim_end_matches(')').parse().ok()
+        let after = l.split("(pid ").nth(1)?;
+        let digits: String = after.chars().take_while(char::is_ascii_digit).collect();
+        digits.parse().ok()
     }
 
     /// Waits for the launcher to exit (killing it after `timeout`).

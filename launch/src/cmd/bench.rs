@@ -42,7 +42,8 @@ use clap::Args;
 use hdrhistogram::Histogram;
 use lodestar_bench::report::{Machine, Summary, new_histogram};
 use lodestar_bench::{
-    ChainConfig, ChainResult, FloorConfig, FloorResult, HopStats, Mechanism, Pin, Rate, Transport,
+    ChainConfig, ChainResult, FloorConfig, FloorResult, HopStats, Mechanism, Pin, Rate, Sched,
+    Transport,
 };
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -69,6 +70,11 @@ pub struct BenchArgs {
     /// `split` (consecutive processes on different CPUs), `none` (the scheduler decides).
     #[arg(long, default_value = "same")]
     pub pin: String,
+    /// Scheduling: `other` (the normal policy, the default) or `fifo` (`SCHED_FIFO` for the
+    /// data path of the graph, the chain and the floor alike, priorities rising along the
+    /// chain from 10; needs `CAP_SYS_NICE` or an `RLIMIT_RTPRIO` of at least 14).
+    #[arg(long, default_value = "other")]
+    pub sched: String,
     /// Print the result as one JSON object (issue 6 §4, plus `rounds` per run and
     /// `round_ratios_p50`) on the last line of stdout.
     #[arg(long)]
@@ -111,6 +117,18 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         Ok(p) => p,
         Err(e) => return Ok(super::args::usage_error(format!("--pin: {e}"))),
     };
+    let sched: Sched = match a.sched.parse() {
+        Ok(s) => s,
+        Err(e) => return Ok(super::args::usage_error(format!("--sched: {e}"))),
+    };
+    if let Some(top) = sched.rt_priority_of(4)
+        && let Err(e) = lodestar_node::sys::probe_fifo(top)
+    {
+        bail!(
+            "--sched fifo: cannot use SCHED_FIFO priorities up to {top} here: {e} (needs \
+             CAP_SYS_NICE or an RLIMIT_RTPRIO of at least {top})"
+        );
+    }
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Ok(super::args::usage_error("--duration must be > 0"));
     }
@@ -142,6 +160,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         beams: a.beams,
         subscribers: a.subscribers,
         pin,
+        sched,
     };
     let plan = Plan {
         exe,
@@ -167,7 +186,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         floor,
         round_ratios,
     } = merged;
-    print_table(&graph, uds.as_ref(), floor, a.graph_only);
+    print_table(&graph, uds.as_ref(), floor, a.graph_only, shape);
     if !scratch {
         let svg = plot(&graph, uds.as_ref(), shape)?;
         let path = lodestar_experiments::plot::write_svg(&dir, "bench.svg", &svg)?;
@@ -230,12 +249,14 @@ fn run_rounds(p: &Plan) -> anyhow::Result<Merged> {
         // The chain's default number at saturation, in total over the rounds.
         saturation_samples: ChainConfig::default().saturation_samples.div_ceil(n as u64),
         pin: p.shape.pin,
+        sched: p.shape.sched,
         helper: Some(helper.clone()),
         ..ChainConfig::default()
     };
     let floor_cfg = FloorConfig {
         mechanism: Mechanism::Futex,
         pin: p.shape.pin,
+        sched: p.shape.sched,
         rate,
         // As many round trips as the run has samples (a paced floor takes 1/rate each),
         // shared out over the rounds.
@@ -403,10 +424,12 @@ impl GraphRun {
             beams,
             subscribers,
             pin,
+            sched,
         } = shape;
         json!({
             "transport": "iceoryx2", "variant": "lodestar-graph", "rate_hz": rate.hz().unwrap_or(0.0),
-            "beams": beams, "subscribers": subscribers, "pin": pin.label(), "hops": self.hops.len(),
+            "beams": beams, "subscribers": subscribers, "pin": pin.label(), "sched": sched.label(),
+            "hops": self.hops.len(),
             "samples": self.samples, "dropped": self.dropped, "sent": self.sent,
             "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e, "per_hop_ns": self.hops,
             "fanout_ns": self.fanout, "cpu": self.cpu.as_ref().map(CpuStats::json),
@@ -559,6 +582,7 @@ struct Shape {
     beams: usize,
     subscribers: usize,
     pin: Pin,
+    sched: Sched,
 }
 
 /// The extra scan subscribers of fan-out 3.
@@ -570,10 +594,18 @@ fn graph_toml(shape: Shape, dir: &Path, capacity: usize) -> String {
         beams,
         subscribers,
         pin,
+        sched,
     } = shape;
-    let cpus = |i: usize| match pin.cpu_of(i, 2) {
+    // A process's placement line (`i`: its place, as in the chain's placement).
+    let pinned = |i: usize| match pin.cpu_of(i, 2) {
         Some(c) => format!("cpus = [{c}]\n"),
         None => String::new(),
+    };
+    // The data path's (`i` ≤ 4): placement and policy, the real-time priority rising along the
+    // chain as the UDS chain's (the supervisor and the extra subscribers stay normal).
+    let cpus = |i: usize| match sched.rt_priority_of(i) {
+        Some(n) => format!("{}rt_priority = {n}\n", pinned(i)),
+        None => pinned(i),
     };
     let hz = rate.hz().unwrap_or(0.0);
     // The mission the UDS chain's stages are configured with too (one source of truth).
@@ -593,7 +625,7 @@ mode = "recorder"
 record_path = "{p}"
 record_capacity = {capacity}
 "#,
-            c = cpus(5 + k),
+            c = pinned(5 + k),
             p = dir.join(format!("{id}.json")).display()
         );
     }
@@ -665,7 +697,7 @@ binary = "lodestar-supervisor"
 subscribes = ["lodestar/landmarks/detections", "lodestar/control/wheel_cmd", "lodestar/operator/command"]
 publishes = ["lodestar/plan/trajectory", "lodestar/mission/status"]
 nice = 10
-{c3}"#,
+{s3}"#,
         g0 = m.goal[0],
         g1 = m.goal[1],
         g2 = m.goal[2],
@@ -680,6 +712,7 @@ nice = 10
         c2 = cpus(2),
         c3 = cpus(3),
         c4 = cpus(4),
+        s3 = pinned(3),
         scan_rec = scan_rec.display(),
         motor_rec = motor_rec.display(),
     );
@@ -838,6 +871,7 @@ fn plot(g: &GraphRun, uds: Option<&ChainResult>, shape: Shape) -> anyhow::Result
         beams,
         subscribers,
         pin,
+        sched,
     } = shape;
     use lodestar_experiments::plot::{LineChart, Series, line_chart};
     let curve = |label: &str, h: &Histogram<u64>| Series {
@@ -859,8 +893,9 @@ fn plot(g: &GraphRun, uds: Option<&ChainResult>, shape: Shape) -> anyhow::Result
     }
     let chart = LineChart {
         title: format!(
-            "end-to-end latency, {rate}, {beams} beams, {subscribers} subscriber(s), pin {}",
-            pin.label()
+            "end-to-end latency, {rate}, {beams} beams, {subscribers} subscriber(s), pin {}, sched {}",
+            pin.label(),
+            sched.label()
         ),
         x_label: "percentile (nines: 1 = p90, 2 = p99, 3 = p99.9)".into(),
         y_label: "log10 latency (µs)".into(),
@@ -882,15 +917,23 @@ fn ratio(a: u64, b: u64) -> String {
     }
 }
 
-fn print_table(g: &GraphRun, uds: Option<&ChainResult>, floor: Summary, graph_only: bool) {
+fn print_table(
+    g: &GraphRun,
+    uds: Option<&ChainResult>,
+    floor: Summary,
+    graph_only: bool,
+    shape: Shape,
+) {
     let hops = g.hops.len() as u64;
     println!(
-        "lodestar graph: {} samples, {} dropped, {:.1} Hz achieved ({} round{})",
+        "lodestar graph: {} samples, {} dropped, {:.1} Hz achieved ({} round{}, pin {}, sched {})",
         g.samples,
         g.dropped,
         g.achieved_hz,
         g.rounds,
-        if g.rounds == 1 { "" } else { "s" }
+        if g.rounds == 1 { "" } else { "s" },
+        shape.pin.label(),
+        shape.sched.label()
     );
     for h in &g.fanout {
         println!(
@@ -1101,6 +1144,7 @@ mod tests {
             beams: 1024,
             subscribers: 3,
             pin: Pin::Same,
+            sched: Sched::Other,
         };
         let j = m.json(shape);
         assert_eq!(j["rounds"], 2);
@@ -1136,6 +1180,7 @@ mod tests {
             beams: 1024,
             subscribers: 1,
             pin: Pin::Same,
+            sched: Sched::Other,
             hops: 1,
             samples: values.len() as u64,
             dropped: 1,
@@ -1206,21 +1251,89 @@ mod tests {
         assert_eq!(merge_floor(&[]).unwrap(), Summary::default());
     }
 
-    #[test]
-    fn zero_rounds_is_a_usage_error() {
-        let args = BenchArgs {
+    fn args() -> BenchArgs {
+        BenchArgs {
             rate: "1000".into(),
             duration: 1.0,
-            rounds: 0,
+            rounds: 3,
             beams: 1024,
             pin: "same".into(),
+            sched: "other".into(),
             json: false,
             subscribers: 1,
             graph_only: false,
             bin_dir: None,
             out: None,
-        };
-        let code = run(args).unwrap();
+        }
+    }
+
+    #[test]
+    fn zero_rounds_is_a_usage_error() {
+        let code = run(BenchArgs {
+            rounds: 0,
+            ..args()
+        })
+        .unwrap();
         assert_eq!(code, ExitCode::from(super::super::args::EXIT_USAGE));
+    }
+
+    #[test]
+    fn an_unknown_policy_is_a_usage_error() {
+        let code = run(BenchArgs {
+            sched: "rr".into(),
+            ..args()
+        })
+        .unwrap();
+        assert_eq!(code, ExitCode::from(super::super::args::EXIT_USAGE));
+    }
+
+    /// Under `fifo` the graph's data path gets the chain's priorities (rising from the source,
+    /// as `Sched::rt_priority_of` gives the UDS chain's stages), and the supervisor and the
+    /// extra subscribers none; under `other` nobody has one.
+    #[test]
+    fn the_generated_graph_carries_the_policy_of_the_data_path_only() {
+        let priorities = |sched: Sched| -> Vec<(String, Option<i64>)> {
+            let shape = Shape {
+                rate: Rate::Hz(1000.0),
+                beams: 1024,
+                subscribers: 3,
+                pin: Pin::Same,
+                sched,
+            };
+            let text = graph_toml(shape, Path::new("/tmp/x"), 10);
+            let t: toml::Table = toml::from_str(&text).expect("generated graph is TOML");
+            t["process"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| {
+                    (
+                        p["id"].as_str().unwrap().to_string(),
+                        p.get("rt_priority").and_then(|v| v.as_integer()),
+                    )
+                })
+                .collect()
+        };
+        let fifo = priorities(Sched::Fifo);
+        let expect = |id: &str| match id {
+            "scan" => Some(10),
+            "landmarks" => Some(11),
+            "orientation" => Some(12),
+            "controller" => Some(13),
+            "motor-bridge" => Some(14),
+            _ => None,
+        };
+        assert_eq!(fifo.len(), 8, "{fifo:?}");
+        for (id, p) in &fifo {
+            assert_eq!(*p, expect(id), "{id}");
+        }
+        for (k, stage) in STAGES.iter().enumerate() {
+            assert_eq!(
+                expect(stage).map(|p| p as i32),
+                Sched::Fifo.rt_priority_of(k),
+                "{stage}: the chain's stage {k} gets the same"
+            );
+        }
+        assert!(priorities(Sched::Other).iter().all(|(_, p)| p.is_none()));
     }
 }

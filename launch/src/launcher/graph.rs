@@ -109,6 +109,12 @@ pub struct ProcessSpec {
     /// Negative values need `CAP_SYS_NICE`. Unset = inherited.
     #[serde(default)]
     pub nice: Option<i32>,
+    /// Real-time priority (1..=99): the process runs under `SCHED_FIFO` at this priority
+    /// (`sched_setscheduler` at start), ahead of every normal process of its CPU, and is woken
+    /// straight onto it by a lower priority. Needs `CAP_SYS_NICE` or an `RLIMIT_RTPRIO` of at
+    /// least this value: without it the graph does not start. Unset = the normal policy.
+    #[serde(default)]
+    pub rt_priority: Option<i32>,
     /// The process's own parameters (validated by the process's `validate_params`).
     #[serde(default)]
     pub params: toml::Table,
@@ -367,6 +373,9 @@ impl Graph {
             }
             if let Some(n) = p.nice.filter(|n| !(-20..=19).contains(n)) {
                 return Err(err(i, "nice", format!("{n} is outside -20..=19")));
+            }
+            if let Some(n) = p.rt_priority.filter(|n| !(1..=99).contains(n)) {
+                return Err(err(i, "rt_priority", format!("{n} is outside 1..=99")));
             }
         }
         if let Some(ms) = &raw.mission {
@@ -831,6 +840,37 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("`nice`") && e.contains("20"), "{e}");
+    }
+
+    #[test]
+    fn rt_priority_is_read_and_must_be_in_range() {
+        let g = parse(
+            r#"
+            [graph]
+            name = "t"
+            [[process]]
+            id = "a"
+            binary = "sh"
+            rt_priority = 12
+            [[process]]
+            id = "b"
+            binary = "sh"
+            "#,
+        )
+        .unwrap();
+        assert_eq!(g.processes[0].rt_priority, Some(12));
+        assert_eq!(g.processes[1].rt_priority, None);
+        for bad in [0, 100] {
+            let e = parse(&format!(
+                "[graph]\nname = \"t\"\n[[process]]\nid = \"a\"\nbinary = \"sh\"\nrt_priority = {bad}\n"
+            ))
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.contains("`rt_priority`") && e.contains(&bad.to_string()),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -424,6 +424,16 @@ impl<'g> Run<'g> {
             sys::send_signal(pid, sys::SIGKILL);
             return Err(format!("cannot set nice {n} for {:?}: {e}", p.id));
         }
+        if let Some(n) = p.rt_priority
+            && let Err(e) = sys::set_fifo(pid, n)
+        {
+            sys::send_signal(pid, sys::SIGKILL);
+            return Err(format!(
+                "cannot set rt_priority {n} (SCHED_FIFO) for {:?}: {e} (needs CAP_SYS_NICE or an \
+                 RLIMIT_RTPRIO of at least {n}, e.g. `ulimit -r {n}` where the limits allow it)",
+                p.id
+            ));
+        }
         let ready_timeout = Duration::from_secs_f64(self.graph.meta.ready_timeout_s);
         let st = &mut self.procs[i];
         st.pid = Some(pid);
@@ -432,11 +442,14 @@ impl<'g> Run<'g> {
         st.running = true;
         st.open_pipes = 2;
         st.ready_deadline = Some(Instant::now() + ready_timeout);
-        if cpus.is_empty() {
-            eprintln!("[launch] started {} (pid {pid})", p.id);
-        } else {
-            eprintln!("[launch] started {} (pid {pid}, CPUs {cpus:?})", p.id);
+        let mut how = format!("pid {pid}");
+        if !cpus.is_empty() {
+            how += &format!(", CPUs {cpus:?}");
         }
+        if let Some(n) = p.rt_priority {
+            how += &format!(", SCHED_FIFO {n}");
+        }
+        eprintln!("[launch] started {} ({how})", p.id);
         Ok(())
     }
 

@@ -156,6 +156,8 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         rate_hz: cfg.rate.hz(),
         samples: total,
         cpu: None,
+        // Only the main chain runs under the run's policy (below).
+        rt_priority: None,
         prefix: prefix.clone(),
         dir: dir.clone(),
         buffer: cfg.buffer,
@@ -182,6 +184,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         specs.push(StageSpec {
             index: i,
             cpu: cfg.pin.cpu_of(i, cpus),
+            rt_priority: cfg.sched.rt_priority_of(i),
             ..base.clone()
         });
     }
@@ -267,6 +270,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         beams: cfg.beams,
         subscribers: cfg.subscribers,
         pin: cfg.pin,
+        sched: cfg.sched,
         hops: cfg.hops,
         samples: 0,
         dropped: 0,

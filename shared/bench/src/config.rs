@@ -76,6 +76,61 @@ impl fmt::Display for Pin {
     }
 }
 
+/// The scheduling policy of the pipelines' processes (the same for the graph, the chain and
+/// the floor of one run).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sched {
+    /// The normal policy (`SCHED_OTHER`), the supervisor at nice 10.
+    #[default]
+    Other,
+    /// `SCHED_FIFO` for the data path, priorities rising along the chain from
+    /// [`Sched::FIFO_BASE`] (the source) to the final sink; the supervisor and the extra scan
+    /// subscribers stay normal. Each consumer then preempts its producer when woken, and what is
+    /// left of the producers' turns runs after the chain. Needs `CAP_SYS_NICE` or an
+    /// `RLIMIT_RTPRIO` of at least `FIFO_BASE + hops`.
+    Fifo,
+}
+
+impl Sched {
+    /// The source's real-time priority under [`Sched::Fifo`].
+    pub const FIFO_BASE: i32 = 10;
+
+    /// The real-time priority of main-chain process `index` (0 = the source, `hops` = the final
+    /// sink), `None` for the normal policy.
+    pub fn rt_priority_of(self, index: usize) -> Option<i32> {
+        match self {
+            Sched::Other => None,
+            Sched::Fifo => Some(Self::FIFO_BASE + i32::try_from(index).unwrap_or(0).min(80)),
+        }
+    }
+
+    /// `other` or `fifo`.
+    pub fn label(self) -> &'static str {
+        match self {
+            Sched::Other => "other",
+            Sched::Fifo => "fifo",
+        }
+    }
+}
+
+impl FromStr for Sched {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "other" => Ok(Sched::Other),
+            "fifo" => Ok(Sched::Fifo),
+            _ => Err(bad("sched", format!("{s:?} is not other|fifo"))),
+        }
+    }
+}
+
+impl fmt::Display for Sched {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
 /// The event (wake-up) implementation of an iceoryx2 service variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -319,6 +374,9 @@ pub struct ChainConfig {
     pub warmup: u64,
     /// CPU placement.
     pub pin: Pin,
+    /// Scheduling policy of the chain's processes.
+    #[serde(default)]
+    pub sched: Sched,
     /// iceoryx2 subscriber buffer (latest value: the oldest is dropped beyond it).
     pub buffer: usize,
     /// The helper binary (`lodestar-bench`); `None`: next to the current executable, then
@@ -350,6 +408,7 @@ impl Default for ChainConfig {
             saturation_samples: 20_000,
             warmup: 20,
             pin: Pin::Same,
+            sched: Sched::Other,
             buffer: 2,
             helper: None,
             grace: Duration::from_secs(10),

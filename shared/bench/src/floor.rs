@@ -6,7 +6,7 @@
 //! wake-up, stores the one-way time, stamps and wakes ping; ping measures the way back. Both
 //! directions go into one one-way histogram.
 
-use crate::config::{Pin, Rate};
+use crate::config::{Pin, Rate, Sched};
 use crate::procs::{ProcError, Procs};
 use crate::report::Summary;
 use crate::sys::{EventFd, SharedPage, available_cpus, futex_wait, futex_wake, pin_to_cpu};
@@ -53,6 +53,9 @@ pub struct FloorConfig {
     pub mechanism: Mechanism,
     /// CPU placement of the two processes.
     pub pin: Pin,
+    /// Scheduling policy: under [`Sched::Fifo`] ping and pong take the priorities of a chain's
+    /// first two processes (pong preempts ping when woken, as a consumer its producer).
+    pub sched: Sched,
     /// Round trips measured (each gives two one-way samples).
     pub round_trips: u64,
     /// Round trips before measuring.
@@ -70,6 +73,7 @@ impl Default for FloorConfig {
         Self {
             mechanism: Mechanism::Futex,
             pin: Pin::Same,
+            sched: Sched::Other,
             round_trips: 20_000,
             warmup: 200,
             rate: Rate::Saturation,
@@ -123,6 +127,9 @@ pub struct FloorSpec {
     pub warmup: u64,
     /// CPU to pin to.
     pub cpu: Option<usize>,
+    /// `SCHED_FIFO` at this priority (`None`: the normal policy).
+    #[serde(default)]
+    pub rt_priority: Option<i32>,
     /// Round trips per second (ping only), `None` = back to back.
     #[serde(default)]
     pub rate_hz: Option<f64>,
@@ -173,6 +180,10 @@ impl Wake<'_> {
 pub fn run_side(spec: &FloorSpec) -> std::io::Result<()> {
     if let Some(cpu) = spec.cpu {
         pin_to_cpu(cpu)?;
+    }
+    if let Some(n) = spec.rt_priority {
+        lodestar_node::sys::set_fifo(std::process::id(), n)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("SCHED_FIFO {n}: {e}")))?;
     }
     let page = SharedPage::from_inherited(spec.page_fd)?;
     let (mut ab, mut ba) = match (spec.mechanism, spec.eventfds) {
@@ -282,6 +293,8 @@ pub fn run_floor(cfg: &FloorConfig) -> Result<FloorResult, FloorError> {
             total,
             warmup: cfg.warmup,
             cpu: cfg.pin.cpu_of(i, cpus),
+            // Ping is the producer (a chain's source), pong its consumer.
+            rt_priority: cfg.sched.rt_priority_of(usize::from(side == Side::Pong)),
             rate_hz: cfg.rate.hz(),
             out: out.clone(),
         };

@@ -55,7 +55,7 @@ pub mod uds;
 pub mod work;
 
 pub use chain::{ChainError, run_chain};
-pub use config::{ChainConfig, Pin, Rate, Transport};
+pub use config::{ChainConfig, Pin, Rate, Sched, Transport};
 pub use floor::{FloorConfig, FloorResult, Mechanism, run_floor};
 pub use report::{BenchReport, ChainResult, HopStats, Summary};
 pub use stage::StageSpec;
@@ -72,7 +72,7 @@ pub enum NodeSpec {
     Floor(floor::FloorSpec),
 }
 
-/// Runs a helper process: parses `json`, pins (and renices the supervisor), runs the stage or
+/// Runs a helper process: parses `json`, pins, sets its policy (and renices the supervisor), runs the stage or
 /// floor side. The error is a printable message (the helper exits 1 with it).
 pub fn run_node(json: &str) -> Result<(), String> {
     let spec: NodeSpec = serde_json::from_str(json).map_err(|e| format!("bad node spec: {e}"))?;
@@ -81,6 +81,10 @@ pub fn run_node(json: &str) -> Result<(), String> {
         NodeSpec::Stage(s) => {
             if let Some(cpu) = s.cpu {
                 sys::pin_to_cpu(cpu).map_err(|e| format!("{}: pin to cpu {cpu}: {e}", s.name()))?;
+            }
+            if let Some(n) = s.rt_priority {
+                lodestar_node::sys::set_fifo(std::process::id(), n)
+                    .map_err(|e| format!("{}: SCHED_FIFO {n}: {e}", s.name()))?;
             }
             if s.is_supervisor() {
                 let nice = stage::SUPERVISOR_NICE;

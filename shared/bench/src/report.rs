@@ -119,6 +119,8 @@ pub struct ChainResult {
     pub subscribers: usize,
     /// CPU placement.
     pub pin: Pin,
+    /// Scheduling policy.
+    pub sched: crate::config::Sched,
     /// Links of the main chain.
     pub hops: usize,
     /// Samples measured at the final sink (warm-up excluded).

@@ -64,6 +64,9 @@ pub struct StageSpec {
     pub samples: u64,
     /// CPU to pin this process to.
     pub cpu: Option<usize>,
+    /// `SCHED_FIFO` at this priority (`None`: the normal policy).
+    #[serde(default)]
+    pub rt_priority: Option<i32>,
     /// iceoryx2 `config.global.prefix` of the run.
     pub prefix: String,
     /// The run's folder: iceoryx2 root path, UDS sockets, sink records.
@@ -528,6 +531,7 @@ mod tests {
             rate_hz: Some(100.0),
             samples: 10,
             cpu: None,
+            rt_priority: None,
             prefix: "x_".into(),
             dir: "/tmp".into(),
             buffer: 2,

@@ -4,7 +4,7 @@
 
 use lodestar_bench::chain::{RUN_BASE, shm_leftovers};
 use lodestar_bench::{
-    ChainConfig, FloorConfig, Mechanism, Pin, Rate, Transport, run_chain, run_floor,
+    ChainConfig, FloorConfig, Mechanism, Pin, Rate, Sched, Transport, run_chain, run_floor,
 };
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -204,6 +204,7 @@ fn floor_both_mechanisms() {
         let r = run_floor(&FloorConfig {
             mechanism,
             pin: Pin::Same,
+            sched: Default::default(),
             round_trips: 200,
             warmup: 10,
             rate: if mechanism == Mechanism::Futex {
@@ -216,5 +217,44 @@ fn floor_both_mechanisms() {
         .unwrap();
         assert_eq!(r.one_way_ns.count, 400);
         assert!(r.one_way_ns.p50 > 0);
+    }
+}
+
+/// Under `Sched::Fifo` (where this process may use SCHED_FIFO up to the chain's top priority)
+/// the UDS chain and the floor run completely, as under the normal policy; where it may not,
+/// the run fails (the stage ends before it is ready, its SCHED_FIFO error on stderr) instead of
+/// running unprioritised. (`lodestar bench --sched fifo` checks with `probe_fifo` first.)
+#[test]
+fn a_fifo_chain_and_floor_run_completely_or_fail_clearly() {
+    let top = Sched::Fifo.rt_priority_of(4).unwrap();
+    let permitted = lodestar_node::sys::probe_fifo(top).is_ok();
+    let cfg = ChainConfig {
+        sched: Sched::Fifo,
+        pin: Pin::Same,
+        ..short(Transport::UdsBincode)
+    };
+    let floor = FloorConfig {
+        mechanism: Mechanism::Futex,
+        pin: Pin::Same,
+        sched: Sched::Fifo,
+        round_trips: 100,
+        warmup: 10,
+        rate: Rate::Hz(2000.0),
+        helper: helper(),
+    };
+    match (run_chain(&cfg), permitted) {
+        (Ok(r), true) => {
+            assert_eq!((r.samples, r.dropped), (30, 0), "{r:?}");
+            assert!(r.in_order && r.stamps_monotonic);
+            assert_eq!(serde_json::to_value(&r).unwrap()["sched"], "fifo");
+            let f = run_floor(&floor).expect("fifo floor");
+            assert!(f.one_way_ns.p50 > 0);
+        }
+        (Err(e), false) => {
+            assert!(e.to_string().contains("ended early"), "{e}");
+            assert!(run_floor(&floor).is_err());
+        }
+        (Ok(_), false) => panic!("ran under SCHED_FIFO without the privilege?"),
+        (Err(e), true) => panic!("fifo chain failed: {e}"),
     }
 }

@@ -1,8 +1,8 @@
 //! The few operating-system calls that std does not offer: blocking and waiting for termination
 //! signals (the launcher), the processes' termination handler that wakes their waiting loops,
 //! futex wait and wake, shared mappings, sending a signal to a pid, and asking the kernel to
-//! signal a child when the launcher dies, CPU affinity, a periodic timer for paced sources, and
-//! the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations, this module
+//! signal a child when the launcher dies, CPU affinity, nice values and real-time priorities, a
+//! periodic timer for paced sources, and the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations, this module
 //! holds the crate's `unsafe` code.
 #![allow(unsafe_code)]
 
@@ -173,6 +173,64 @@ pub fn nice_of(pid: u32) -> std::io::Result<i32> {
     } else {
         Ok(v)
     }
+}
+
+/// Puts process (thread) `pid` under `SCHED_FIFO` at `priority` (1..=99; threads it creates
+/// afterwards inherit it): it then runs before every `SCHED_OTHER` thread of its CPU and
+/// preempts lower real-time priorities as soon as it is woken. Needs `CAP_SYS_NICE` or an
+/// `RLIMIT_RTPRIO` of at least `priority` (`EPERM` otherwise). The kernel's real-time
+/// throttling (`/proc/sys/kernel/sched_rt_runtime_us`, 95 % by default) keeps a runaway
+/// real-time process from starving the rest of the system entirely.
+pub fn set_fifo(pid: u32, priority: i32) -> std::io::Result<()> {
+    if !(1..=99).contains(&priority) {
+        return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+    }
+    let pid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is a live sched_param; the call reads it and nothing else of ours.
+    let rc = unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Whether this process may put a thread under `SCHED_FIFO` at `priority`: tried on a
+/// short-lived thread of its own (which then exits), so nothing of the caller changes.
+pub fn probe_fifo(priority: i32) -> std::io::Result<()> {
+    std::thread::spawn(move || {
+        // SAFETY: gettid takes no arguments.
+        let tid = unsafe { libc::gettid() };
+        set_fifo(u32::try_from(tid).unwrap_or(0), priority)
+    })
+    .join()
+    .unwrap_or_else(|_| Err(std::io::Error::other("probe thread panicked")))
+}
+
+/// The real-time priority of process (thread) `pid`: `Some(priority)` under `SCHED_FIFO` or
+/// `SCHED_RR`, `None` under the normal policies.
+pub fn rt_priority_of(pid: u32) -> std::io::Result<Option<i32>> {
+    let pid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: plain integer argument.
+    let policy = unsafe { libc::sched_getscheduler(pid) };
+    if policy < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    if policy != libc::SCHED_FIFO && policy != libc::SCHED_RR {
+        return Ok(None);
+    }
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a live, writable sched_param.
+    let rc = unsafe { libc::sched_getparam(pid, &mut param) };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(Some(param.sched_priority))
 }
 
 /// A periodic `CLOCK_MONOTONIC` timer (a `timerfd`) for paced sources: ticks at `first_ns`,
@@ -522,6 +580,36 @@ mod tests {
             set_nice(child.id(), 20).unwrap_err().kind(),
             std::io::ErrorKind::InvalidInput
         );
+        send_signal(child.id(), SIGKILL);
+        let _ = child.wait();
+    }
+
+    /// As root (or with an `RLIMIT_RTPRIO`) the policy is set and read back; without the
+    /// privilege the call fails with `EPERM` and changes nothing. Out-of-range priorities are
+    /// refused either way.
+    #[test]
+    fn fifo_is_set_on_another_process_or_refused_without_the_privilege() {
+        let mut child = Command::new("sleep").arg("30").spawn().unwrap();
+        assert_eq!(rt_priority_of(child.id()).unwrap(), None);
+        match set_fifo(child.id(), 7) {
+            Ok(()) => assert_eq!(rt_priority_of(child.id()).unwrap(), Some(7)),
+            Err(e) => {
+                assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");
+                assert_eq!(rt_priority_of(child.id()).unwrap(), None);
+            }
+        }
+        // The probe agrees with what was possible on the child, and changes nothing here.
+        assert_eq!(
+            probe_fifo(7).is_ok(),
+            rt_priority_of(child.id()).unwrap() == Some(7)
+        );
+        assert_eq!(rt_priority_of(std::process::id()).unwrap(), None);
+        for bad in [0, 100] {
+            assert_eq!(
+                set_fifo(child.id(), bad).unwrap_err().kind(),
+                std::io::ErrorKind::InvalidInput
+            );
+        }
         send_signal(child.id(), SIGKILL);
         let _ = child.wait();
     }
