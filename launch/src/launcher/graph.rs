@@ -809,66 +809,35 @@ mod tests {
         assert!(e.contains("`graph.cpus`"), "{e}");
     }
 
+    /// `nice` and `rt_priority`: read per process (unset = none), out-of-range values refused
+    /// with the key and the value in the error.
     #[test]
-    fn nice_is_read_and_must_be_in_range() {
-        let g = parse(
-            r#"
-            [graph]
-            name = "t"
-            [[process]]
-            id = "a"
-            binary = "sh"
-            nice = 10
-            [[process]]
-            id = "b"
-            binary = "sh"
-            "#,
-        )
-        .unwrap();
-        assert_eq!(g.processes[0].nice, Some(10));
-        assert_eq!(g.processes[1].nice, None);
-        let e = parse(
-            r#"
-            [graph]
-            name = "t"
-            [[process]]
-            id = "a"
-            binary = "sh"
-            nice = 20
-            "#,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("`nice`") && e.contains("20"), "{e}");
-    }
-
-    #[test]
-    fn rt_priority_is_read_and_must_be_in_range() {
-        let g = parse(
-            r#"
-            [graph]
-            name = "t"
-            [[process]]
-            id = "a"
-            binary = "sh"
-            rt_priority = 12
-            [[process]]
-            id = "b"
-            binary = "sh"
-            "#,
-        )
-        .unwrap();
-        assert_eq!(g.processes[0].rt_priority, Some(12));
-        assert_eq!(g.processes[1].rt_priority, None);
-        for bad in [0, 100] {
-            let e = parse(&format!(
-                "[graph]\nname = \"t\"\n[[process]]\nid = \"a\"\nbinary = \"sh\"\nrt_priority = {bad}\n"
+    fn priorities_are_read_per_process_and_range_checked() {
+        let graph = |key: &str, value: i32| {
+            parse(&format!(
+                "[graph]\nname = \"t\"\n[[process]]\nid = \"a\"\nbinary = \"sh\"\n{key} = {value}\n\
+                 [[process]]\nid = \"b\"\nbinary = \"sh\"\n"
             ))
-            .unwrap_err()
-            .to_string();
+        };
+        let g = graph("nice", 10).unwrap();
+        assert_eq!((g.processes[0].nice, g.processes[1].nice), (Some(10), None));
+        assert_eq!(g.processes[0].rt_priority, None);
+        let g = graph("rt_priority", 12).unwrap();
+        assert_eq!(
+            (g.processes[0].rt_priority, g.processes[1].rt_priority),
+            (Some(12), None)
+        );
+        assert_eq!(g.processes[0].nice, None);
+        for (key, bad) in [
+            ("nice", 20),
+            ("nice", -21),
+            ("rt_priority", 0),
+            ("rt_priority", 100),
+        ] {
+            let e = graph(key, bad).unwrap_err().to_string();
             assert!(
-                e.contains("`rt_priority`") && e.contains(&bad.to_string()),
-                "{e}"
+                e.contains(&format!("`{key}`")) && e.contains(&bad.to_string()),
+                "{key} = {bad}: {e}"
             );
         }
     }

@@ -18,10 +18,11 @@ for f in sorted(p for p in here.glob("r*.txt") if not p.name.startswith("repeat"
     g, u = d["runs"][0], d["runs"][1]
     fl = d["floor_one_way_ns"]["p50"]
     rate = "saturation" if g["rate_hz"] == 0 else f"{g['rate_hz']:g}"
-    rows.append((order.index(rate) if rate in order else 9, g["beams"], g["subscribers"], g["pin"], rate, g, u, fl,
+    pin = g["pin"] if g.get("sched", "other") == "other" else f"{g['pin']}, {g['sched']}"
+    rows.append((order.index(rate) if rate in order else 9, g["beams"], g["subscribers"], pin, rate, g, u, fl,
                  d.get("round_ratios_p50", []), d["machine"]["loadavg"][0]))
-rows.sort(key=lambda r: (r[3] != "same", r[0], r[1], r[2]))
-print("| rate Hz | beams | subs | pin | lodestar p50 / p99 µs | UDS p50 / p99 µs | lodestar/UDS p50, p99 | per round p50 | lodestar/(4·floor) p50 | drops / samples |")
+rows.sort(key=lambda r: (r[3] != "same", r[3], r[0], r[1], r[2]))
+print("| rate Hz | beams | subs | pin (sched) | lodestar p50 / p99 µs | UDS p50 / p99 µs | lodestar/UDS p50, p99 | per round p50 | lodestar/(4·floor) p50 | drops / samples |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for _, beams, subs, pin, rate, g, u, fl, rr, load in rows:
     ge, ue = g["e2e_ns"], u["e2e_ns"]
