@@ -183,6 +183,11 @@ impl<T: Sample> Inbox<T> {
         self.reader.name()
     }
 
+    /// Samples missed so far (see [`Reader::missed`]).
+    pub fn missed(&self) -> u64 {
+        self.reader.missed()
+    }
+
     /// The next received sample, oldest first (zero copy).
     pub fn receive(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
         self.reader.receive()
@@ -230,6 +235,35 @@ pub struct Reader<T: Sample> {
     name: &'static str,
     port: Subscriber<Ipc, T, ()>,
     _channel: Channel<Ipc, T>,
+    /// Gap accounting (topics with one publisher only, whose `seq` counts its sends).
+    gaps: Option<Gaps>,
+}
+
+/// The last `seq` received and the samples missed between received ones.
+#[derive(Debug, Default)]
+struct Gaps {
+    last: core::cell::Cell<Option<u64>>,
+    missed: core::cell::Cell<u64>,
+}
+
+impl Gaps {
+    /// Takes `seq`; a jump forward past `last + 1` is a gap (samples overwritten before they
+    /// were read), a jump back a restarted publisher (counting starts again).
+    fn take(&self, topic: &str, seq: u64) {
+        if let Some(last) = self.last.get()
+            && seq > last + 1
+        {
+            let n = seq - last - 1;
+            self.missed.set(self.missed.get() + n);
+            tracing::warn!(
+                topic,
+                missed = n,
+                total = self.missed.get(),
+                "samples overwritten before they were read (the buffer was full)"
+            );
+        }
+        self.last.set(Some(seq));
+    }
 }
 
 impl<T: Sample> Reader<T> {
@@ -245,7 +279,16 @@ impl<T: Sample> Reader<T> {
             name: topic.name(),
             port,
             _channel: channel,
+            gaps: (topic.qos().max_publishers == 1).then(Gaps::default),
         })
+    }
+
+    /// Samples this reader missed so far: overwritten in its buffer before it read them
+    /// (latest-value topics), counted from the gaps in the single publisher's `seq` between
+    /// received samples (each gap is also logged). Always 0 on topics that may have several
+    /// publishers; samples sent before the first received one do not count.
+    pub fn missed(&self) -> u64 {
+        self.gaps.as_ref().map_or(0, |g| g.missed.get())
     }
 
     /// The topic name.
@@ -255,7 +298,11 @@ impl<T: Sample> Reader<T> {
 
     /// The next received sample, oldest first (zero copy).
     pub fn receive(&self) -> Result<Option<IoxSample<Ipc, T, ()>>, NodeError> {
-        self.port.receive().map_err(|_| NodeError::Receive)
+        let s = self.port.receive().map_err(|_| NodeError::Receive)?;
+        if let (Some(s), Some(g)) = (&s, &self.gaps) {
+            g.take(self.name, s.sample_header().seq);
+        }
+        Ok(s)
     }
 
     /// Calls `f` on every pending sample, oldest first. Returns the count.
@@ -345,5 +392,46 @@ impl Doorbell {
             .try_wait(|_| any = true)
             .map_err(|_| NodeError::Event)?;
         Ok(any)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{Ctx, NodeEnv, Stamp};
+    use lodestar_msgs::{NodeRole, Odometry, topics};
+
+    /// Samples overwritten in a full buffer are gaps in the single publisher's `seq`: counted
+    /// between received samples (not before the first), and nothing when read in time.
+    #[test]
+    fn an_inbox_counts_the_samples_overwritten_in_its_buffer() {
+        let ctx = Ctx::new(NodeEnv::standalone("gaps")).unwrap();
+        // A stream of 8 samples per subscriber, one publisher.
+        assert_eq!(topics::ODOMETRY.qos().subscriber_max_buffer_size, 8);
+        let inbox = ctx.subscribe::<Odometry>(&topics::ODOMETRY).unwrap();
+        let mut out = ctx.publish(&topics::ODOMETRY, NodeRole::Motor).unwrap();
+        let mut send = |n: usize| {
+            for _ in 0..n {
+                out.send(Stamp::Source(1), 1, |_| {}).unwrap();
+            }
+        };
+        send(1);
+        assert_eq!(inbox.receive().unwrap().map(|s| s.header.seq), Some(0));
+        // 20 more without reading: the buffer keeps the newest 8 (seq 13..=20).
+        send(20);
+        let mut seqs = Vec::new();
+        inbox.for_each(|o| seqs.push(o.header.seq)).unwrap();
+        assert_eq!(seqs, (13..=20).collect::<Vec<_>>());
+        assert_eq!(inbox.missed(), 12);
+        // Read in time: nothing more is missed.
+        for _ in 0..5 {
+            send(3);
+            assert_eq!(inbox.for_each(|_| {}).unwrap(), 3);
+        }
+        assert_eq!(inbox.missed(), 12);
+        // A late reader does not count what was sent before it first received.
+        let late = ctx.subscribe::<Odometry>(&topics::ODOMETRY).unwrap();
+        send(2);
+        assert_eq!(late.for_each(|_| {}).unwrap(), 2);
+        assert_eq!(late.missed(), 0);
     }
 }
