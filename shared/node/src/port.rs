@@ -244,6 +244,10 @@ pub struct Reader<T: Sample> {
 struct Gaps {
     last: core::cell::Cell<Option<u64>>,
     missed: core::cell::Cell<u64>,
+    /// `missed` when last logged, and when (at most one warning per second: an overloaded
+    /// consumer of a latest-value topic misses samples on every read).
+    reported: core::cell::Cell<u64>,
+    logged_at: core::cell::Cell<Option<std::time::Instant>>,
 }
 
 impl Gaps {
@@ -253,14 +257,22 @@ impl Gaps {
         if let Some(last) = self.last.get()
             && seq > last + 1
         {
-            let n = seq - last - 1;
-            self.missed.set(self.missed.get() + n);
-            tracing::warn!(
-                topic,
-                missed = n,
-                total = self.missed.get(),
-                "samples overwritten before they were read (the buffer was full)"
-            );
+            self.missed.set(self.missed.get() + (seq - last - 1));
+            let now = std::time::Instant::now();
+            if self
+                .logged_at
+                .get()
+                .is_none_or(|t| now.duration_since(t) >= std::time::Duration::from_secs(1))
+            {
+                tracing::warn!(
+                    topic,
+                    missed = self.missed.get() - self.reported.get(),
+                    total = self.missed.get(),
+                    "samples overwritten before they were read (the buffer was full)"
+                );
+                self.reported.set(self.missed.get());
+                self.logged_at.set(Some(now));
+            }
         }
         self.last.set(Some(seq));
     }
@@ -285,7 +297,7 @@ impl<T: Sample> Reader<T> {
 
     /// Samples this reader missed so far: overwritten in its buffer before it read them
     /// (latest-value topics), counted from the gaps in the single publisher's `seq` between
-    /// received samples (each gap is also logged). Always 0 on topics that may have several
+    /// received samples (and logged: the first gap at once, then at most once a second). Always 0 on topics that may have several
     /// publishers; samples sent before the first received one do not count.
     pub fn missed(&self) -> u64 {
         self.gaps.as_ref().map_or(0, |g| g.missed.get())
