@@ -165,7 +165,7 @@ pub struct Inbox<T: Sample> {
 impl<T: Sample> Inbox<T> {
     /// Opens `topic` for receiving. Wait on it in the thread that opened it.
     pub fn open(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, NodeError> {
-        let reader = Reader::open(node, topic)?;
+        let reader = Reader::open(node, topic)?.counting_gaps(topic);
         let prefix = prefix_of(node)?;
         let slot = WakeSlot::join(&prefix).map_err(|e| NodeError::setup("inbox (wake word)", e))?;
         // After the subscriber exists: an outbox that sees the registration reaches it.
@@ -291,14 +291,24 @@ impl<T: Sample> Reader<T> {
             name: topic.name(),
             port,
             _channel: channel,
-            gaps: (topic.qos().max_publishers == 1).then(Gaps::default),
+            gaps: None,
         })
+    }
+
+    /// Counts (and logs) the samples this reader misses; on topics with one publisher only (see
+    /// [`Reader::missed`]). Inboxes count; a plain reader samples another input's moments, where
+    /// missing some is its purpose (the odometry read at each scan).
+    fn counting_gaps(mut self, topic: &Topic<T>) -> Self {
+        self.gaps = (topic.qos().max_publishers == 1).then(Gaps::default);
+        self
     }
 
     /// Samples this reader missed so far: overwritten in its buffer before it read them
     /// (latest-value topics), counted from the gaps in the single publisher's `seq` between
-    /// received samples (and logged: the first gap at once, then at most once a second). Always 0 on topics that may have several
-    /// publishers; samples sent before the first received one do not count.
+    /// received samples (and logged: the first gap at once, then at most once a second). Counted
+    /// for an [`Inbox`]'s reader on topics with one publisher; always 0 for a plain reader and
+    /// on topics that may have several. Samples sent before the first received one do not
+    /// count.
     pub fn missed(&self) -> u64 {
         self.gaps.as_ref().map_or(0, |g| g.missed.get())
     }
@@ -412,8 +422,9 @@ mod tests {
     use crate::{Ctx, NodeEnv, Stamp};
     use lodestar_msgs::{NodeRole, Odometry, topics};
 
-    /// Samples overwritten in a full buffer are gaps in the single publisher's `seq`: counted
-    /// between received samples (not before the first), and nothing when read in time.
+    /// Samples overwritten in a full inbox are gaps in the single publisher's `seq`: counted
+    /// between received samples (not before the first), nothing when read in time, nothing for
+    /// a plain reader.
     #[test]
     fn an_inbox_counts_the_samples_overwritten_in_its_buffer() {
         let ctx = Ctx::new(NodeEnv::standalone("gaps")).unwrap();
@@ -445,5 +456,12 @@ mod tests {
         send(2);
         assert_eq!(late.for_each(|_| {}).unwrap(), 2);
         assert_eq!(late.missed(), 0);
+        // A plain reader samples: it does not count.
+        let reader = ctx.read::<Odometry>(&topics::ODOMETRY).unwrap();
+        send(1);
+        assert!(reader.receive().unwrap().is_some());
+        send(20);
+        assert_eq!(reader.for_each(|_| {}).unwrap(), 8);
+        assert_eq!(reader.missed(), 0);
     }
 }
