@@ -5,9 +5,9 @@
 //! # Method
 //! - **The graph** (generated, `bench.toml` in a scratch directory): `scan` in `mode = "bench"`
 //!   (a synthetic sweep of `--beams` beams published at `--rate`, paced by a periodic timer
-//!   ticking at absolute times, in the source only) → `landmarks` → `orientation` → `controller` →
-//!   `motor-bridge`, plus the `supervisor` (it plans once the landmark is seen, so the
-//!   controller commands). The processes are the real services, started by `lodestar launch`
+//!   ticking at absolute times, in the source only) → `landmarks` → `orientation` →
+//!   `controller` → `motor-bridge`, plus the `supervisor` (it plans once the landmark is seen,
+//!   so the controller commands). The processes are the real services, started by `lodestar launch`
 //!   (`--timeout` = the round's measured time + 3 s for the start-up) in a domain of their own,
 //!   pinned per `--pin` through the graph's `cpus`.
 //! - **Stamps.** Every sample carries its per-hop stamps; the motor bridge keeps those of each
@@ -121,7 +121,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         Ok(s) => s,
         Err(e) => return Ok(super::args::usage_error(format!("--sched: {e}"))),
     };
-    if let Some(top) = sched.rt_priority_of(4)
+    if let Some(top) = sched.rt_priority_of(STAGES.len() - 1)
         && let Err(e) = lodestar_node::sys::probe_fifo(top)
     {
         bail!(

@@ -95,21 +95,14 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
     if waited != LoopExit::Stopped {
         return Ok(waited);
     }
-    let period_ns = if cfg.rate_hz > 0.0 {
-        (1e9 / cfg.rate_hz) as u64
-    } else {
-        0
-    };
     // Ticks at `start + i / rate`, re-armed by the kernel when they fire, so that nothing is
-    // armed between a publish and the next wait (see `sys::Periodic`).
-    let mut timer = if period_ns > 0 {
-        let start = lodestar_msgs::monotonic_now_ns() + period_ns;
-        Some(
-            sys::Periodic::start(start, period_ns)
+    // armed between a publish and the next wait (see `sys::Periodic`); none at saturation.
+    let mut timer = match sys::Periodic::period_ns(cfg.rate_hz) {
+        Some(p) => Some(
+            sys::Periodic::start(lodestar_msgs::monotonic_now_ns() + p, p)
                 .map_err(|e| NodeError::setup("pacing timer", e))?,
-        )
-    } else {
-        None
+        ),
+        None => None,
     };
     let mut i: u64 = 0;
     let exit = loop {
@@ -121,7 +114,9 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
             Some(_) => break LoopExit::Terminate,
         }
         if let Some(t) = &mut timer {
-            let ticked = t.wait().map_err(|e| NodeError::setup("pacing timer", e))?;
+            let ticked = t
+                .wait()
+                .map_err(|e| NodeError::Wait(format!("pacing timer: {e}")))?;
             if !ticked {
                 continue; // a signal: checked above
             }

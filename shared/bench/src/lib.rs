@@ -72,8 +72,8 @@ pub enum NodeSpec {
     Floor(floor::FloorSpec),
 }
 
-/// Runs a helper process: parses `json`, pins, sets its policy (and renices the supervisor), runs the stage or
-/// floor side. The error is a printable message (the helper exits 1 with it).
+/// Runs a helper process: parses `json`, pins, sets its policy (and renices the supervisor),
+/// runs the stage or floor side. The error is a printable message (the helper exits 1 with it).
 pub fn run_node(json: &str) -> Result<(), String> {
     let spec: NodeSpec = serde_json::from_str(json).map_err(|e| format!("bad node spec: {e}"))?;
     match spec {

@@ -447,11 +447,9 @@ pub struct Pacer {
 impl Pacer {
     /// Starts now at `rate_hz` (`None`: saturation): the first sample is due at once.
     pub fn start(rate_hz: Option<f64>) -> std::io::Result<Self> {
-        let timer = match rate_hz {
-            Some(h) => Some(lodestar_node::sys::Periodic::start(
-                monotonic_now_ns(),
-                ((1e9 / h).round() as u64).max(1),
-            )?),
+        use lodestar_node::sys::Periodic;
+        let timer = match rate_hz.and_then(Periodic::period_ns) {
+            Some(p) => Some(Periodic::start(monotonic_now_ns(), p)?),
             None => None,
         };
         Ok(Self { timer })

@@ -226,13 +226,13 @@ fn floor_both_mechanisms() {
 /// running unprioritised. (`lodestar bench --sched fifo` checks with `probe_fifo` first.)
 #[test]
 fn a_fifo_chain_and_floor_run_completely_or_fail_clearly() {
-    let top = Sched::Fifo.rt_priority_of(4).unwrap();
-    let permitted = lodestar_node::sys::probe_fifo(top).is_ok();
     let cfg = ChainConfig {
         sched: Sched::Fifo,
         pin: Pin::Same,
         ..short(Transport::UdsBincode)
     };
+    let top = Sched::Fifo.rt_priority_of(cfg.hops).unwrap();
+    let permitted = lodestar_node::sys::probe_fifo(top).is_ok();
     let floor = FloorConfig {
         mechanism: Mechanism::Futex,
         pin: Pin::Same,

@@ -2,8 +2,8 @@
 //! signals (the launcher), the processes' termination handler that wakes their waiting loops,
 //! futex wait and wake, shared mappings, sending a signal to a pid, and asking the kernel to
 //! signal a child when the launcher dies, CPU affinity, nice values and real-time priorities, a
-//! periodic timer for paced sources, and the CPU time of a child. With [`crate::wake`]'s iceoryx2 trait implementations, this module
-//! holds the crate's `unsafe` code.
+//! periodic timer for paced sources, and the CPU time of a child. With [`crate::wake`]'s
+//! iceoryx2 trait implementations, this module holds the crate's `unsafe` code.
 #![allow(unsafe_code)]
 
 use std::process::Command;
@@ -250,6 +250,12 @@ pub struct Periodic {
 }
 
 impl Periodic {
+    /// The period of `rate_hz` ticks per second, nanoseconds (rounded, at least 1); `None` for a
+    /// rate that is not finite and positive (saturation: no pacing).
+    pub fn period_ns(rate_hz: f64) -> Option<u64> {
+        (rate_hz.is_finite() && rate_hz > 0.0).then(|| ((1e9 / rate_hz).round() as u64).max(1))
+    }
+
     /// A timer whose first tick is at `first_ns` (`CLOCK_MONOTONIC`; in the past: at once) and
     /// then every `period_ns` (> 0).
     pub fn start(first_ns: u64, period_ns: u64) -> std::io::Result<Self> {
@@ -560,6 +566,13 @@ mod tests {
         let k = 3 + 1 + owed;
         assert!(t.wait().unwrap());
         assert!(now() >= first + k * period, "tick {k} early");
+        // Rates to periods: exact for the bench's rates, none without a finite positive rate.
+        assert_eq!(Periodic::period_ns(1000.0), Some(1_000_000));
+        assert_eq!(Periodic::period_ns(12.5), Some(80_000_000));
+        assert_eq!(Periodic::period_ns(3.0), Some(333_333_333));
+        for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert_eq!(Periodic::period_ns(r), None, "{r}");
+        }
         // A first tick in the past fires at once; a zero period is refused.
         let mut p = Periodic::start(1, period).unwrap();
         assert!(p.wait().unwrap());

@@ -385,8 +385,8 @@ mod tests {
 
     /// Each input of a loop has its own bit of the wake word's mask, and a loop with several
     /// inputs, fed from another thread in an irregular order, sees the last sample of every
-    /// input: calling back only the notified inputs leaves no event unnoticed (a lost one would stall
-    /// the loop until the stall interval fails the test).
+    /// input: calling back only the notified inputs leaves no event unnoticed (a lost one would
+    /// stall the loop until the stall interval fails the test).
     #[test]
     fn a_loop_with_several_inputs_checks_the_notified_ones_and_misses_none() {
         use lodestar_msgs::{LandmarkObservation, MissionStatus};
