@@ -838,6 +838,19 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
         v["floor_one_way_ns"]["p50"].as_u64().is_some_and(|f| f > 0),
         "{last}"
     );
+    // The machine the figures come from, in the JSON and on the table's first line.
+    let m = &v["machine"];
+    assert!(
+        m["cpus"].as_u64().is_some_and(|n| n >= 1)
+            && m["cpu_model"].is_string()
+            && m["virtualized"].is_boolean()
+            && m["kernel"].as_str().is_some_and(|k| !k.is_empty()),
+        "{m}"
+    );
+    assert!(
+        stdout.lines().any(|l| l.starts_with("machine: ")),
+        "no machine line:\n{stdout}"
+    );
     let svg = std::fs::read_to_string(out.join("bench.svg")).expect("bench.svg written");
     assert!(svg.contains("<svg"), "not an SVG");
     let shm_after = lodestar_node::domain::shm_files_with_prefix("lodestar_");

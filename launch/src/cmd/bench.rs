@@ -925,6 +925,7 @@ fn print_table(
     shape: Shape,
 ) {
     let hops = g.hops.len() as u64;
+    println!("machine: {}", Machine::now());
     println!(
         "lodestar graph: {} samples, {} dropped, {:.1} Hz achieved ({} round{}, pin {}, sched {})",
         g.samples,

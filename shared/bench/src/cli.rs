@@ -213,7 +213,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let mut runs = Vec::new();
             let mut floor_summary = Summary::default();
-            println!("PROVISIONAL: shared 2-vCPU VM, other builds running; load average per row.");
+            println!("machine: {} (load average per row)", Machine::now());
             for &pin in &pins {
                 for &rate in &rates {
                     // The floor at the same placement and rate (paced: same idle state).

@@ -173,6 +173,11 @@ pub struct BenchReport {
 pub struct Machine {
     /// CPUs available.
     pub cpus: usize,
+    /// The CPU's model name (`/proc/cpuinfo`; empty if unknown): results from two machines
+    /// are not comparable, and a VM's host can change between runs.
+    pub cpu_model: String,
+    /// Whether the kernel runs under a hypervisor (the `hypervisor` CPU flag).
+    pub virtualized: bool,
     /// Kernel release (`/proc/sys/kernel/osrelease`).
     pub kernel: String,
     /// `CLOCK_MONOTONIC` at the report, ns (runs are comparable within one report only).
@@ -184,8 +189,12 @@ pub struct Machine {
 impl Machine {
     /// This machine now.
     pub fn now() -> Self {
+        let (cpu_model, virtualized) =
+            cpu_identity(&std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default());
         Self {
             cpus: crate::sys::available_cpus(),
+            cpu_model,
+            virtualized,
             kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
                 .map(|s| s.trim().to_string())
                 .unwrap_or_default(),
@@ -193,6 +202,45 @@ impl Machine {
             loadavg: loadavg(),
         }
     }
+}
+
+impl std::fmt::Display for Machine {
+    /// One line: `AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let model = if self.cpu_model.is_empty() {
+            "unknown CPU"
+        } else {
+            &self.cpu_model
+        };
+        write!(
+            f,
+            "{model}, {} CPU{}, {}, Linux {}, load {:.2}",
+            self.cpus,
+            if self.cpus == 1 { "" } else { "s" },
+            if self.virtualized {
+                "virtualized"
+            } else {
+                "bare metal"
+            },
+            self.kernel,
+            self.loadavg[0]
+        )
+    }
+}
+
+/// The first CPU's model name and whether the `hypervisor` flag is set, from the text of
+/// `/proc/cpuinfo` (x86 field names; other architectures give an empty model, not virtualized).
+pub fn cpu_identity(cpuinfo: &str) -> (String, bool) {
+    let field = |name: &str| {
+        cpuinfo.lines().find_map(|l| {
+            let (k, v) = l.split_once(':')?;
+            (k.trim() == name).then(|| v.trim().to_string())
+        })
+    };
+    let model = field("model name").unwrap_or_default();
+    let virtualized =
+        field("flags").is_some_and(|f| f.split_whitespace().any(|x| x == "hypervisor"));
+    (model, virtualized)
 }
 
 /// The 1-, 5- and 15-minute load averages (`/proc/loadavg`; zeros if unreadable).
@@ -208,6 +256,42 @@ pub fn loadavg() -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cpu_is_read_from_cpuinfo() {
+        let text = "processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC\n\
+                    flags\t\t: fpu sse2 hypervisor lahf_lm\n\nprocessor\t: 1\n\
+                    model name\t: other\n";
+        assert_eq!(cpu_identity(text), ("AMD EPYC".to_string(), true));
+        let bare = "model name\t: Intel(R) Xeon(R) Gold 6338 CPU @ 2.00GHz\nflags\t: fpu sse2\n";
+        assert_eq!(
+            cpu_identity(bare),
+            (
+                "Intel(R) Xeon(R) Gold 6338 CPU @ 2.00GHz".to_string(),
+                false
+            )
+        );
+        // No x86 fields (another architecture), or nothing readable.
+        assert_eq!(
+            cpu_identity("processor : 0\nBogoMIPS : 50.00\n"),
+            (String::new(), false)
+        );
+        assert_eq!(cpu_identity(""), (String::new(), false));
+        // `hypervisor` must be a whole flag.
+        assert!(!cpu_identity("flags : fpu nohypervisorx\n").1);
+        let m = Machine {
+            cpus: 2,
+            cpu_model: "AMD EPYC".into(),
+            virtualized: true,
+            kernel: "6.18.44".into(),
+            stamp_ns: 0,
+            loadavg: [0.41, 0.0, 0.0],
+        };
+        assert_eq!(
+            m.to_string(),
+            "AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41"
+        );
+    }
 
     #[test]
     fn summaries_of_known_values() {
