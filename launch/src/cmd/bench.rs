@@ -187,6 +187,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         round_ratios,
     } = merged;
     print_table(&graph, uds.as_ref(), floor, a.graph_only, shape);
+    if let Some(line) = round_spread(&round_ratios).map(|s| s.describe()) {
+        println!("{line}");
+    }
     if !scratch {
         let svg = plot(&graph, uds.as_ref(), shape)?;
         let path = lodestar_experiments::plot::write_svg(&dir, "bench.svg", &svg)?;
@@ -1000,11 +1003,112 @@ fn print_table(
     );
 }
 
+/// How far the rounds' lodestar/UDS p50 ratios lie apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Spread {
+    rounds: usize,
+    min: f64,
+    median: f64,
+    max: f64,
+}
+
+/// Rounds whose extremes differ by this factor or more disagree: the machine's speed changed
+/// between them (this shared VM's does, up to 2× within a minute).
+const DISAGREEING_ROUNDS: f64 = 1.5;
+
+/// The spread of the rounds' ratios (`None` where a round had no UDS p50), or `None` for fewer
+/// than two rounds with a ratio.
+fn round_spread(ratios: &[Option<f64>]) -> Option<Spread> {
+    let mut v: Vec<f64> = ratios
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|r| r.is_finite())
+        .collect();
+    if v.len() < 2 {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    Some(Spread {
+        rounds: n,
+        min: v[0],
+        median,
+        max: v[n - 1],
+    })
+}
+
+impl Spread {
+    /// Whether the rounds disagree ([`DISAGREEING_ROUNDS`]).
+    fn disagrees(&self) -> bool {
+        self.min <= 0.0 || self.max / self.min >= DISAGREEING_ROUNDS
+    }
+
+    /// The table's line for it, with a warning when the rounds disagree.
+    fn describe(&self) -> String {
+        let mut line = format!(
+            "lodestar/uds p50 per round: {:.2}–{:.2}, median {:.2} ({} rounds)",
+            self.min, self.max, self.median, self.rounds
+        );
+        if self.disagrees() {
+            line.push_str(
+                "; the rounds disagree (the machine's speed changed during the run): judge by \
+                 the median of several runs, or more --rounds",
+            );
+        }
+        line
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    #[test]
+    fn the_rounds_spread_and_when_they_disagree() {
+        assert_eq!(round_spread(&[]), None);
+        assert_eq!(round_spread(&[Some(1.1)]), None, "one round has no spread");
+        assert_eq!(
+            round_spread(&[Some(1.1), None]),
+            None,
+            "nor one with a ratio"
+        );
+        let s = round_spread(&[Some(1.74), Some(0.84), Some(1.23)]).unwrap();
+        assert_eq!(
+            s,
+            Spread {
+                rounds: 3,
+                min: 0.84,
+                median: 1.23,
+                max: 1.74
+            }
+        );
+        assert!(s.disagrees());
+        assert_eq!(
+            s.describe(),
+            "lodestar/uds p50 per round: 0.84–1.74, median 1.23 (3 rounds); the rounds disagree \
+             (the machine's speed changed during the run): judge by the median of several \
+             runs, or more --rounds"
+        );
+        // An even count takes the middle two; rounds within 1.5× agree.
+        let s = round_spread(&[Some(0.9), None, Some(1.0), Some(1.2), Some(1.1)]).unwrap();
+        assert_eq!((s.rounds, s.min, s.max), (4, 0.9, 1.2));
+        assert!((s.median - 1.05).abs() < 1e-12);
+        assert!(!s.disagrees());
+        assert_eq!(
+            s.describe(),
+            "lodestar/uds p50 per round: 0.90–1.20, median 1.05 (4 rounds)"
+        );
+        // A non-finite ratio is no ratio.
+        assert_eq!(round_spread(&[Some(f64::NAN), Some(1.0)]), None);
+    }
 
     /// Motor-bridge records (`[receipt, 4 publish stamps]`) of `n` commands, the scan of
     /// command *i* published at `t0 + i ms`, hop *k* taking `hop(i, k)` ns; and the source's
