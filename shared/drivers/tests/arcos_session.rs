@@ -338,6 +338,32 @@ fn velocity_saturation_keeps_the_curvature() {
     assert_eq!(c.raw, (100, 0));
 }
 
+/// A rotation request under half of `RVEL`'s 1 °/s reaches the robot on average (the rounding
+/// residual is carried), and a stop is exact and starts the next command afresh.
+#[test]
+fn a_slow_rotation_is_sent_on_average_and_a_stop_resets() {
+    let emu = robot();
+    let mut s = ArcosSession::connect(tcp(&emu), fast()).unwrap();
+    let w = 0.3_f64.to_radians();
+    let sent: Vec<i32> = (0..10)
+        .map(|_| s.set_velocity(0.0, w).unwrap().raw.1)
+        .collect();
+    assert_eq!(sent.iter().sum::<i32>(), 3, "{sent:?}");
+    // The first such command after a stop is plain rounding: 0.
+    s.set_velocity(0.0, 0.0).unwrap();
+    assert_eq!(s.set_velocity(0.0, w).unwrap().raw, (0, 0));
+    // The RVEL packets the robot got carry the same values.
+    let rvels: Vec<i32> = emu
+        .commands()
+        .iter()
+        .filter(|c| c.number == lodestar_drivers::arcos::packet::number::RVEL)
+        .filter_map(|c| c.int_arg())
+        .collect();
+    assert!(rvels.iter().sum::<i32>() >= 3, "{rvels:?}");
+    assert!(rvels.iter().all(|&r| r == 0 || r == 1), "{rvels:?}");
+    s.shutdown().unwrap();
+}
+
 #[test]
 fn non_finite_velocity_stops_and_errors() {
     let emu = robot();

@@ -107,6 +107,18 @@ pub struct CommandedVelocity {
     pub raw: (i32, i32),
 }
 
+/// One axis of a command in its packet's unit (`x`, requested), with the previous command's
+/// residual `carry`: the value to send (`x + carry` rounded, within `±limit`) and the residual
+/// to carry on (within ±½ unit; 0 when `x` is 0: a stop is exact).
+fn diffuse(x: f64, carry: f64, limit: f64) -> (i32, f64) {
+    if x == 0.0 {
+        return (0, 0.0);
+    }
+    let want = x + carry;
+    let q = want.round().clamp(-limit, limit);
+    (q as i32, (want - q).clamp(-0.5, 0.5))
+}
+
 /// A connection to an ARCOS controller.
 pub struct ArcosSession<L: Link> {
     link: L,
@@ -120,6 +132,9 @@ pub struct ArcosSession<L: Link> {
     moving: bool,
     open: bool,
     stats: ArcosStats,
+    /// The rounding residuals of the last command, in the packets' units (see
+    /// [`ArcosSession::set_velocity`]).
+    carry: (f64, f64),
 }
 
 impl<L: Link> ArcosSession<L> {
@@ -153,6 +168,7 @@ impl<L: Link> ArcosSession<L> {
             moving: false,
             open: false,
             stats: ArcosStats::default(),
+            carry: (0.0, 0.0),
         };
         s.identity = s.sync()?;
         s.send(&Command::open())?;
@@ -278,8 +294,12 @@ impl<L: Link> ArcosSession<L> {
     }
 
     /// Commands a body velocity (REP-103: v forward, ω CCW). Scaled down to the wheel speed
-    /// bound keeping the curvature, then quantised to the packets' units. Non-finite input
-    /// stops the robot and is an error.
+    /// bound keeping the curvature, then quantised to the packets' units with error diffusion:
+    /// each command carries the previous one's rounding residual (at most half a unit), so a
+    /// held request is obeyed on average. Plain rounding sends every request under half a
+    /// unit as 0: with `RVEL`'s 1 °/s, a rotation's feedback (k3 = 1) then stops the robot up
+    /// to 0.5° short of its bearing. A request of exactly 0 sends 0 and drops the residual.
+    /// Non-finite input stops the robot and is an error.
     pub fn set_velocity(
         &mut self,
         v_m_s: f64,
@@ -292,7 +312,8 @@ impl<L: Link> ArcosSession<L> {
             let _ = self.send_zero();
             return Err(ArcosError::InvalidVelocity);
         }
-        let cmd = self.quantise(v_m_s, omega_rad_s);
+        let (cmd, carry) = self.quantise_carrying(v_m_s, omega_rad_s, self.carry);
+        self.carry = carry;
         let r = match self.cfg.mode {
             VelocityMode::VelRvel => self
                 .send(&Command::vel(cmd.raw.0))
@@ -307,8 +328,20 @@ impl<L: Link> ArcosSession<L> {
         Ok(cmd)
     }
 
-    /// The velocity that [`ArcosSession::set_velocity`] would command.
+    /// The velocity that [`ArcosSession::set_velocity`] would command with no residual
+    /// carried (the first command, or the first after a stop): each axis rounded to its unit.
     pub fn quantise(&self, v_m_s: f64, omega_rad_s: f64) -> CommandedVelocity {
+        self.quantise_carrying(v_m_s, omega_rad_s, (0.0, 0.0)).0
+    }
+
+    /// Quantises with the residuals `carry` of the previous command; returns the command and
+    /// the residuals to carry into the next one.
+    fn quantise_carrying(
+        &self,
+        v_m_s: f64,
+        omega_rad_s: f64,
+        carry: (f64, f64),
+    ) -> (CommandedVelocity, (f64, f64)) {
         let b = self.cfg.half_axle_m;
         let (mut v, mut w) = (v_m_s, omega_rad_s);
         let (l, r) = wheels_from_body(v, w, b);
@@ -320,25 +353,27 @@ impl<L: Link> ArcosSession<L> {
         }
         match self.cfg.mode {
             VelocityMode::VelRvel => {
-                let vel = (v * 1000.0).round().clamp(-2200.0, 2200.0) as i32;
-                let rvel = w.to_degrees().round().clamp(-500.0, 500.0) as i32;
-                CommandedVelocity {
+                let (vel, cv) = diffuse(v * 1000.0, carry.0, 2200.0);
+                let (rvel, cw) = diffuse(w.to_degrees(), carry.1, 500.0);
+                let cmd = CommandedVelocity {
                     v_m_s: f64::from(vel) / 1000.0,
                     omega_rad_s: f64::from(rvel).to_radians(),
                     raw: (vel, rvel),
-                }
+                };
+                (cmd, (cv, cw))
             }
             VelocityMode::Vel2 => {
                 let div = self.cfg.factors.vel2_divisor_mm_s;
                 let (l, r) = wheels_from_body(v, w, b);
-                let q = |x: f64| (x * 1000.0 / div).round().clamp(-127.0, 127.0) as i32;
-                let (ql, qr) = (q(l), q(r));
+                let (ql, cl) = diffuse(l * 1000.0 / div, carry.0, 127.0);
+                let (qr, cr) = diffuse(r * 1000.0 / div, carry.1, 127.0);
                 let (lm, rm) = (f64::from(ql) * div / 1000.0, f64::from(qr) * div / 1000.0);
-                CommandedVelocity {
+                let cmd = CommandedVelocity {
                     v_m_s: (lm + rm) / 2.0,
                     omega_rad_s: (rm - lm) / (2.0 * b),
                     raw: (ql, qr),
-                }
+                };
+                (cmd, (cl, cr))
             }
         }
     }
@@ -429,6 +464,7 @@ impl<L: Link> ArcosSession<L> {
     }
 
     fn send_zero(&mut self) -> Result<(), ArcosError> {
+        self.carry = (0.0, 0.0);
         match self.cfg.mode {
             VelocityMode::VelRvel => {
                 self.send(&Command::vel(0))?;
@@ -597,5 +633,59 @@ pub fn command_name(n: u8) -> &'static str {
         number::E_STOP => "E_STOP",
         number::STOP => "STOP",
         _ => "other",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::diffuse;
+
+    /// Sends `x` (held) `n` times, carrying the residual; returns what was sent.
+    fn held(x: f64, n: usize) -> Vec<i32> {
+        let mut carry = 0.0;
+        (0..n)
+            .map(|_| {
+                let (q, c) = diffuse(x, carry, 500.0);
+                carry = c;
+                q
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_request_under_half_a_unit_is_obeyed_on_average() {
+        // 0.3 °/s held for 10 commands: plain rounding would send 0 every time.
+        let sent = held(0.3, 10);
+        assert_eq!(sent.iter().sum::<i32>(), 3, "{sent:?}");
+        assert!(sent.iter().all(|&q| q == 0 || q == 1), "{sent:?}");
+        assert_eq!(held(-0.3, 10).iter().sum::<i32>(), -3);
+        // Any held request: the sum sent stays within half a unit of the sum requested.
+        for x in [0.05, 0.49, 0.5, 0.51, 1.7, -2.25, 12.6] {
+            let n = 40;
+            let total: i32 = held(x, n).iter().sum();
+            assert!(
+                (f64::from(total) - x * n as f64).abs() <= 0.5 + 1e-9,
+                "{x}: {total}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_stop_is_exact_and_drops_the_residual() {
+        assert_eq!(diffuse(0.0, 0.4, 500.0), (0, 0.0));
+        // After the stop, the next request starts afresh: 0.3 sends 0 (not 0.3 + 0.4 → 1).
+        assert_eq!(diffuse(0.3, 0.0, 500.0).0, 0);
+    }
+
+    #[test]
+    fn the_limit_holds_and_the_residual_stays_bounded() {
+        let (q, c) = diffuse(900.0, 0.4, 500.0);
+        assert_eq!(q, 500);
+        assert_eq!(c, 0.5, "the saturation's excess is not carried");
+        let (q, c) = diffuse(-900.0, -0.4, 500.0);
+        assert_eq!((q, c), (-500, -0.5));
+        // Plain rounding when nothing is carried.
+        assert_eq!(diffuse(2.4, 0.0, 500.0).0, 2);
+        assert_eq!(diffuse(2.6, 0.0, 500.0).0, 3);
     }
 }
