@@ -352,14 +352,23 @@ fn a_slow_rotation_is_sent_on_average_and_a_stop_resets() {
     // The first such command after a stop is plain rounding: 0.
     s.set_velocity(0.0, 0.0).unwrap();
     assert_eq!(s.set_velocity(0.0, w).unwrap().raw, (0, 0));
-    // The RVEL packets the robot got carry the same values.
-    let rvels: Vec<i32> = emu
-        .commands()
-        .iter()
-        .filter(|c| c.number == lodestar_drivers::arcos::packet::number::RVEL)
-        .filter_map(|c| c.int_arg())
-        .collect();
-    assert!(rvels.iter().sum::<i32>() >= 3, "{rvels:?}");
+    // The RVEL packets the robot got carry the same values: the 10 above, the stop's and the
+    // last (and the connection's zero before them). The emulator reads them on its own thread,
+    // so wait until it has them all (2 s at most).
+    let rvels_at_robot = || -> Vec<i32> {
+        emu.commands()
+            .iter()
+            .filter(|c| c.number == lodestar_drivers::arcos::packet::number::RVEL)
+            .filter_map(|c| c.int_arg())
+            .collect()
+    };
+    let end = Instant::now() + Duration::from_secs(2);
+    while rvels_at_robot().len() < 12 && Instant::now() < end {
+        run_for(&mut s, Duration::from_millis(20));
+    }
+    let rvels = rvels_at_robot();
+    assert!(rvels.len() >= 12, "{rvels:?}");
+    assert_eq!(rvels.iter().sum::<i32>(), 3, "{rvels:?}");
     assert!(rvels.iter().all(|&r| r == 0 || r == 1), "{rvels:?}");
     s.shutdown().unwrap();
 }

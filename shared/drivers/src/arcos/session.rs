@@ -681,7 +681,10 @@ mod tests {
     fn the_limit_holds_and_the_residual_stays_bounded() {
         let (q, c) = diffuse(900.0, 0.4, 500.0);
         assert_eq!(q, 500);
-        assert_eq!(c, 0.5, "the saturation's excess is not carried");
+        assert_eq!(
+            c, 0.5,
+            "the residual stays within half a unit when the limit cuts in"
+        );
         let (q, c) = diffuse(-900.0, -0.4, 500.0);
         assert_eq!((q, c), (-500, -0.5));
         // Plain rounding when nothing is carried.
