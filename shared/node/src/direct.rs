@@ -22,7 +22,9 @@
 //! - An outbox ([`Fanout`]) keeps the wake words of the live slots mapped, with the bits of each
 //!   word's inboxes merged. Before every notify it loads the generation; only when that changed
 //!   does it read the slots again (and only then allocates). A notify is then one
-//!   [`Wake::notify_mask`] per receiving thread.
+//!   [`Wake::notify_mask`] per receiving thread, the most urgent process first (real-time
+//!   priority, then the shortest time slice, then the lowest nice value, read when the slots
+//!   are; registration order among equals): on a shared CPU the first woken runs first.
 //! - Order: a sample is sent before the generation is loaded, and an inbox registers after its
 //!   subscriber exists and before its loop's first pass (which checks every input). Either the
 //!   outbox sees the registration and rings, or the inbox registered later and its first pass
@@ -338,7 +340,27 @@ impl Fanout {
                 wake,
             });
         }
+        // The most urgent receiver first (stable: registration order among equals).
+        self.targets.sort_by_cached_key(|t| urgency(t.pid));
         self.seen = g;
+    }
+}
+
+/// How urgent process `pid` is to the scheduler, as a sort key (smaller = rung first): a
+/// real-time priority before the normal policy (the highest first), then the shortest time
+/// slice, then the lowest nice value. An outbox rings its receivers in this order, so that on a
+/// shared CPU the data path's consumer (a short `slice_us` or an `rt_priority` in the graph) is
+/// woken before a recorder or a viewer, and a supervisor at `nice = 10` after every consumer at
+/// 0, whatever order they registered in. A process that cannot be read comes last.
+fn urgency(pid: u32) -> (i32, u32, i32) {
+    let last = (0, u32::MAX, i32::MAX);
+    match crate::sys::rt_priority_of(pid) {
+        Ok(Some(p)) => (-p, 0, 0),
+        Ok(None) => match (crate::sys::slice_of(pid), crate::sys::nice_of(pid)) {
+            (Ok(slice), Ok(nice)) => (0, slice.unwrap_or(0), nice),
+            _ => last,
+        },
+        Err(_) => last,
     }
 }
 
@@ -404,6 +426,52 @@ mod tests {
         assert_eq!(w1.take(), 0, "rung once");
         drop((early, again, elsewhere, late, out, w1, w2));
         cleanup(&p);
+    }
+
+    /// The ring order's key: a real-time process first (when this machine allows one), then
+    /// the shorter slice (on kernels with custom slices), then the lower nice value; a process
+    /// that is gone last.
+    #[test]
+    fn receivers_are_ordered_by_priority_then_slice_then_nice() {
+        use crate::sys::{SIGKILL, send_signal, set_fifo, set_nice, set_slice, slice_of};
+        let spawn = || {
+            std::process::Command::new("sleep")
+                .arg("30")
+                .spawn()
+                .unwrap()
+        };
+        let (mut plain, mut short, mut niced, mut rt) = (spawn(), spawn(), spawn(), spawn());
+        set_slice(short.id(), 250).unwrap();
+        set_nice(niced.id(), 10).unwrap();
+        let slices = slice_of(short.id()).unwrap() == Some(250);
+        let key = |c: &std::process::Child| urgency(c.id());
+        if slices {
+            assert!(
+                key(&short) < key(&plain),
+                "{:?} {:?}",
+                key(&short),
+                key(&plain)
+            );
+        } else {
+            assert_eq!(key(&short), key(&plain), "no custom slices: equal");
+        }
+        assert!(
+            key(&plain) < key(&niced),
+            "{:?} {:?}",
+            key(&plain),
+            key(&niced)
+        );
+        if set_fifo(rt.id(), 5).is_ok() {
+            assert!(key(&rt) < key(&short), "{:?} {:?}", key(&rt), key(&short));
+        }
+        for c in [&mut plain, &mut short, &mut niced, &mut rt] {
+            send_signal(c.id(), SIGKILL);
+            let _ = c.wait();
+        }
+        assert!(
+            key(&niced) > (0, u32::MAX - 1, 19),
+            "a reaped process comes last"
+        );
     }
 
     /// A slot left live by a process that is gone is not rung (even while its wake word is

@@ -199,6 +199,97 @@ pub fn set_fifo(pid: u32, priority: i32) -> std::io::Result<()> {
     }
 }
 
+/// The kernel's `struct sched_attr` (`sched_setattr(2)`), its first published size
+/// (`SCHED_ATTR_SIZE_VER0`, 48 bytes: no utilisation clamps).
+#[repr(C)]
+#[derive(Debug, Default, Clone, Copy)]
+struct SchedAttr {
+    size: u32,
+    sched_policy: u32,
+    sched_flags: u64,
+    sched_nice: i32,
+    sched_priority: u32,
+    sched_runtime: u64,
+    sched_deadline: u64,
+    sched_period: u64,
+}
+
+/// The shortest and the longest slice the kernel accepts for a normal-policy process
+/// (it clamps to 0.1–100 ms).
+pub const SLICE_US_RANGE: core::ops::RangeInclusive<u32> = 100..=100_000;
+
+/// Gives process (thread) `pid` a time slice of `slice_us` µs under the normal policy
+/// (`SCHED_OTHER`, its nice value kept): `sched_setattr(2)` with `sched_runtime`, the custom
+/// slices of the EEVDF scheduler (Linux 6.12 and later). A shorter slice is an earlier virtual
+/// deadline: a woken process with a shorter slice than the running one preempts it, and among
+/// runnable processes of equal standing the one with the shortest slice runs first. Needs no
+/// privilege. Older kernels accept the call and ignore the slice; [`slice_of`] then reads
+/// `None`. Refuses a slice outside [`SLICE_US_RANGE`] and a process under a real-time policy
+/// (`InvalidInput`).
+pub fn set_slice(pid: u32, slice_us: u32) -> std::io::Result<()> {
+    if !SLICE_US_RANGE.contains(&slice_us) || rt_priority_of(pid)?.is_some() {
+        return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+    }
+    let attr = SchedAttr {
+        size: core::mem::size_of::<SchedAttr>() as u32,
+        sched_policy: libc::SCHED_OTHER as u32,
+        sched_nice: nice_of(pid)?,
+        sched_runtime: u64::from(slice_us) * 1000,
+        ..SchedAttr::default()
+    };
+    let pid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: `attr` is a live sched_attr whose `size` is its own; the kernel only reads it.
+    let rc = unsafe { libc::syscall(libc::SYS_sched_setattr, pid, &attr as *const SchedAttr, 0) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// The time slice the scheduler gives process (thread) `pid`, in µs (`sched_getattr(2)`): a
+/// custom one ([`set_slice`]) or the kernel's default. `None` under a real-time policy and on
+/// kernels that report none (before Linux 6.12).
+pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
+    let tid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    let mut attr = SchedAttr::default();
+    let size = core::mem::size_of::<SchedAttr>() as libc::c_uint;
+    // SAFETY: `attr` is a live, writable sched_attr of `size` bytes; the kernel writes at most
+    // `size` bytes into it.
+    let rc = unsafe {
+        libc::syscall(
+            libc::SYS_sched_getattr,
+            tid,
+            &mut attr as *mut SchedAttr,
+            size,
+            0,
+        )
+    };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    let normal = [libc::SCHED_OTHER, libc::SCHED_BATCH, libc::SCHED_IDLE]
+        .iter()
+        .any(|&p| attr.sched_policy == p as u32);
+    let us = u32::try_from(attr.sched_runtime / 1000).unwrap_or(u32::MAX);
+    Ok((normal && us > 0).then_some(us))
+}
+
+/// Whether this kernel takes custom time slices ([`set_slice`]): tried on a short-lived thread
+/// of this process (which then exits), so nothing of the caller changes.
+pub fn probe_slice() -> bool {
+    std::thread::spawn(|| {
+        // SAFETY: gettid takes no arguments.
+        let tid = u32::try_from(unsafe { libc::gettid() }).unwrap_or(0);
+        let us = *SLICE_US_RANGE.start();
+        set_slice(tid, us).is_ok() && slice_of(tid).ok().flatten() == Some(us)
+    })
+    .join()
+    .unwrap_or(false)
+}
+
 /// Whether this process may put a thread under `SCHED_FIFO` at `priority`: tried on a
 /// short-lived thread of its own (which then exits), so nothing of the caller changes.
 pub fn probe_fifo(priority: i32) -> std::io::Result<()> {
@@ -593,6 +684,31 @@ mod tests {
             set_nice(child.id(), 20).unwrap_err().kind(),
             std::io::ErrorKind::InvalidInput
         );
+        send_signal(child.id(), SIGKILL);
+        let _ = child.wait();
+    }
+
+    /// A slice is set on another process and read back (on a kernel with custom slices; an
+    /// older one keeps what it had), its nice value kept; out-of-range slices are refused.
+    #[test]
+    fn a_slice_is_set_on_another_process_keeping_its_nice_value() {
+        let mut child = Command::new("sleep").arg("30").spawn().unwrap();
+        let before = slice_of(child.id()).unwrap();
+        set_nice(child.id(), 5).unwrap();
+        set_slice(child.id(), 250).unwrap();
+        let after = slice_of(child.id()).unwrap();
+        assert!(
+            after == Some(250) || after == before,
+            "{before:?} -> {after:?}"
+        );
+        assert_eq!(probe_slice(), after == Some(250), "the probe agrees");
+        assert_eq!(nice_of(child.id()).unwrap(), 5, "the nice value is kept");
+        for bad in [0, 99, 100_001] {
+            assert_eq!(
+                set_slice(child.id(), bad).unwrap_err().kind(),
+                std::io::ErrorKind::InvalidInput
+            );
+        }
         send_signal(child.id(), SIGKILL);
         let _ = child.wait();
     }
