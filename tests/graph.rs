@@ -23,6 +23,8 @@
 //! - `rt_priority_runs_the_process_under_sched_fifo_or_refuses_to_start`: a graph's
 //!   `rt_priority` is the process's SCHED_FIFO priority where the launcher may set it; elsewhere
 //!   the launch stops with the reason (exit code 1) and nothing is left running.
+//! - `slice_us_gives_the_process_its_time_slice`: a graph's `slice_us` is the process's EEVDF
+//!   slice (on a kernel with custom slices; elsewhere the launcher warns and it runs).
 //! - `bench_measures_the_graph_the_uds_chain_and_the_floor`: `lodestar bench` as a user runs it
 //!   (`--json --out DIR`): both pipelines measured over the four hops with no drop at 200 Hz, the
 //!   floor measured, the SVG written, nothing left in /dev/shm.
@@ -804,6 +806,7 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
             (Some(1024), Some(1))
         );
         assert_eq!(r["pin"], "same", "{t}");
+        assert_eq!(r["sched"], "slices", "{t}: the default policy");
         // 1 s at 200 Hz after the warm-up, every command measured, none lost.
         let samples = r["samples"].as_u64().unwrap();
         assert!((150..=210).contains(&samples), "{t}: {samples} samples");
@@ -853,6 +856,9 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
     );
     let svg = std::fs::read_to_string(out.join("bench.svg")).expect("bench.svg written");
     assert!(svg.contains("<svg"), "not an SVG");
+    // The round's graph carries the slices of the data path (as the shipped graphs do).
+    let toml = std::fs::read_to_string(out.join("round-1").join("bench.toml")).expect("graph");
+    assert!(toml.contains("slice_us = 550"), "{toml}");
     let shm_after = lodestar_node::domain::shm_files_with_prefix("lodestar_");
     let new: Vec<_> = shm_after
         .iter()
@@ -904,6 +910,55 @@ rt_priority = 21
             "{err}"
         );
     }
+    let left = lodestar_node::domain::shm_files_with_prefix(&prefix);
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    let _ = std::fs::remove_file(&graph);
+}
+
+#[test]
+fn slice_us_gives_the_process_its_time_slice() {
+    let _serial = serial();
+    let graph = std::env::temp_dir().join(format!("lodestar-slice-{}.toml", std::process::id()));
+    std::fs::write(
+        &graph,
+        r#"[graph]
+name = "slice"
+
+[[process]]
+id = "bridge"
+binary = "lodestar-motor-bridge"
+subscribes = ["lodestar/operator/command"]
+publishes = ["lodestar/motor/wheel_cmd"]
+slice_us = 300
+"#,
+    )
+    .unwrap();
+    let prefix = unique_prefix("slice");
+    let slices = lodestar_node::sys::probe_slice();
+    let run = Launch::start(graph.to_str().unwrap(), &["--timeout", "20"], &prefix);
+    let pid = run
+        .child_pid("bridge", Duration::from_secs(30))
+        .expect("bridge started");
+    run.wait_line("started bridge (pid", Duration::from_secs(5))
+        .filter(|l| l.contains("slice 300 µs"))
+        .expect("the launcher says so");
+    let slice = lodestar_node::sys::slice_of(pid).unwrap();
+    if slices {
+        assert_eq!(slice, Some(300));
+    } else {
+        assert_ne!(slice, Some(300));
+    }
+    signal(run.pid(), lodestar_node::sys::SIGINT);
+    let f = run.finish(Duration::from_secs(30));
+    assert_eq!(f.status.code(), Some(130), "{}", f.stderr_text());
+    assert_eq!(
+        f.stderr_text()
+            .contains("does not take per-process time slices"),
+        !slices,
+        "warned only without custom slices: {}",
+        f.stderr_text()
+    );
+    assert!(!alive(pid), "bridge still running");
     let left = lodestar_node::domain::shm_files_with_prefix(&prefix);
     assert!(left.is_empty(), "left in /dev/shm: {left:?}");
     let _ = std::fs::remove_file(&graph);

@@ -70,10 +70,13 @@ pub struct BenchArgs {
     /// `split` (consecutive processes on different CPUs), `none` (the scheduler decides).
     #[arg(long, default_value = "same")]
     pub pin: String,
-    /// Scheduling: `other` (the normal policy, the default) or `fifo` (`SCHED_FIFO` for the
-    /// data path of the graph, the chain and the floor alike, priorities rising along the
-    /// chain from 10; needs `CAP_SYS_NICE` or an `RLIMIT_RTPRIO` of at least 14).
-    #[arg(long, default_value = "other")]
+    /// Scheduling of the data path of the graph, the chain and the floor alike: `slices` (the
+    /// default, as the shipped graphs: the normal policy with EEVDF time slices shortening
+    /// along the chain, 700 µs at the source to 100 µs at the motor bridge; Linux 6.12+, no
+    /// privilege), `other` (the normal policy, the kernel's default slice) or `fifo`
+    /// (`SCHED_FIFO`, priorities rising along the chain from 10; needs `CAP_SYS_NICE` or an
+    /// `RLIMIT_RTPRIO` of at least 14).
+    #[arg(long, default_value = "slices")]
     pub sched: String,
     /// Print the result as one JSON object (issue 6 §4, plus `rounds` per run and
     /// `round_ratios_p50`) on the last line of stdout.
@@ -127,6 +130,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         bail!(
             "--sched fifo: cannot use SCHED_FIFO priorities up to {top} here: {e} (needs \
              CAP_SYS_NICE or an RLIMIT_RTPRIO of at least {top})"
+        );
+    }
+    if sched == Sched::Slices && !lodestar_node::sys::probe_slice() {
+        eprintln!(
+            "lodestar bench: warning: this kernel does not take per-process time slices (EEVDF \
+             custom slices, Linux 6.12+): --sched slices runs as --sched other"
         );
     }
     if !(a.duration.is_finite() && a.duration > 0.0) {
@@ -606,9 +615,13 @@ fn graph_toml(shape: Shape, dir: &Path, capacity: usize) -> String {
     };
     // The data path's (`i` ≤ 4): placement and policy, the real-time priority rising along the
     // chain as the UDS chain's (the supervisor and the extra subscribers stay normal).
-    let cpus = |i: usize| match sched.rt_priority_of(i) {
-        Some(n) => format!("{}rt_priority = {n}\n", pinned(i)),
-        None => pinned(i),
+    let cpus = |i: usize| match (
+        sched.rt_priority_of(i),
+        sched.slice_us_of(i, STAGES.len() - 1),
+    ) {
+        (Some(n), _) => format!("{}rt_priority = {n}\n", pinned(i)),
+        (None, Some(us)) => format!("{}slice_us = {us}\n", pinned(i)),
+        (None, None) => pinned(i),
     };
     let hz = rate.hz().unwrap_or(0.0);
     // The mission the UDS chain's stages are configured with too (one source of truth).
@@ -692,8 +705,9 @@ watchdog_periods = 3
 record_path = "{motor_rec}"
 record_capacity = {capacity}
 
-# Started last: its inboxes come after the data path's, and an outbox rings inboxes in the
-# order they registered (the command wakes the motor bridge before the supervisor).
+# Started last and at nice 10: an outbox rings its inboxes most urgent first (real-time
+# priority, then slice, then nice; registration order among equals), so the command wakes the
+# motor bridge before the supervisor.
 [[process]]
 id = "supervisor"
 binary = "lodestar-supervisor"
@@ -1393,11 +1407,12 @@ mod tests {
     }
 
     /// Under `fifo` the graph's data path gets the chain's priorities (rising from the source,
-    /// as `Sched::rt_priority_of` gives the UDS chain's stages), and the supervisor and the
-    /// extra subscribers none; under `other` nobody has one.
+    /// as `Sched::rt_priority_of` gives the UDS chain's stages), under `slices` the chain's
+    /// slices (shortening from the source), and the supervisor and the extra subscribers
+    /// neither; under `other` nobody has one.
     #[test]
     fn the_generated_graph_carries_the_policy_of_the_data_path_only() {
-        let priorities = |sched: Sched| -> Vec<(String, Option<i64>)> {
+        let values = |sched: Sched, key: &str| -> Vec<(String, Option<i64>)> {
             let shape = Shape {
                 rate: Rate::Hz(1000.0),
                 beams: 1024,
@@ -1414,11 +1429,12 @@ mod tests {
                 .map(|p| {
                     (
                         p["id"].as_str().unwrap().to_string(),
-                        p.get("rt_priority").and_then(|v| v.as_integer()),
+                        p.get(key).and_then(|v| v.as_integer()),
                     )
                 })
                 .collect()
         };
+        let priorities = |sched: Sched| values(sched, "rt_priority");
         let fifo = priorities(Sched::Fifo);
         let expect = |id: &str| match id {
             "scan" => Some(10),
@@ -1440,5 +1456,29 @@ mod tests {
             );
         }
         assert!(priorities(Sched::Other).iter().all(|(_, p)| p.is_none()));
+        assert!(priorities(Sched::Slices).iter().all(|(_, p)| p.is_none()));
+        let slices = values(Sched::Slices, "slice_us");
+        let expect = |id: &str| match id {
+            "scan" => Some(700),
+            "landmarks" => Some(550),
+            "orientation" => Some(400),
+            "controller" => Some(250),
+            "motor-bridge" => Some(100),
+            _ => None,
+        };
+        assert_eq!(slices.len(), 8, "{slices:?}");
+        for (id, s) in &slices {
+            assert_eq!(*s, expect(id), "{id}");
+        }
+        for (k, stage) in STAGES.iter().enumerate() {
+            assert_eq!(
+                expect(stage).map(|s| s as u32),
+                Sched::Slices.slice_us_of(k, STAGES.len() - 1),
+                "{stage}: the chain's stage {k} gets the same"
+            );
+        }
+        for sched in [Sched::Other, Sched::Fifo] {
+            assert!(values(sched, "slice_us").iter().all(|(_, s)| s.is_none()));
+        }
     }
 }

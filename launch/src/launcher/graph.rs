@@ -115,6 +115,15 @@ pub struct ProcessSpec {
     /// least this value: without it the graph does not start. Unset = the normal policy.
     #[serde(default)]
     pub rt_priority: Option<i32>,
+    /// Time slice in µs (100..=100000) under the normal policy: EEVDF's custom slice
+    /// (`sched_setattr` at start, Linux 6.12 and later; no privilege needed). A shorter slice is
+    /// an earlier virtual deadline: on a shared CPU a woken process with a shorter slice than
+    /// the running one preempts it and runs before the other runnable ones. Slices that shorten
+    /// along the data path run each stage before the rest of its producer's turn, as rising
+    /// `rt_priority` does without the privilege. Not with `rt_priority`. Unset = the kernel's
+    /// default slice; a kernel without custom slices is warned about and runs the default.
+    #[serde(default)]
+    pub slice_us: Option<u32>,
     /// The process's own parameters (validated by the process's `validate_params`).
     #[serde(default)]
     pub params: toml::Table,
@@ -376,6 +385,18 @@ impl Graph {
             }
             if let Some(n) = p.rt_priority.filter(|n| !(1..=99).contains(n)) {
                 return Err(err(i, "rt_priority", format!("{n} is outside 1..=99")));
+            }
+            let slices = &lodestar_node::sys::SLICE_US_RANGE;
+            if let Some(n) = p.slice_us.filter(|n| !slices.contains(n)) {
+                let (lo, hi) = (slices.start(), slices.end());
+                return Err(err(i, "slice_us", format!("{n} is outside {lo}..={hi}")));
+            }
+            if p.slice_us.is_some() && p.rt_priority.is_some() {
+                return Err(err(
+                    i,
+                    "slice_us",
+                    "a slice is for the normal policy: not with `rt_priority`".into(),
+                ));
             }
         }
         if let Some(ms) = &raw.mission {
@@ -809,8 +830,8 @@ mod tests {
         assert!(e.contains("`graph.cpus`"), "{e}");
     }
 
-    /// `nice` and `rt_priority`: read per process (unset = none), out-of-range values refused
-    /// with the key and the value in the error.
+    /// `nice`, `rt_priority` and `slice_us`: read per process (unset = none), out-of-range values
+    /// refused with the key and the value in the error, a slice with a real-time priority too.
     #[test]
     fn priorities_are_read_per_process_and_range_checked() {
         let graph = |key: &str, value: i32| {
@@ -828,11 +849,18 @@ mod tests {
             (Some(12), None)
         );
         assert_eq!(g.processes[0].nice, None);
+        let g = graph("slice_us", 250).unwrap();
+        assert_eq!(
+            (g.processes[0].slice_us, g.processes[1].slice_us),
+            (Some(250), None)
+        );
         for (key, bad) in [
             ("nice", 20),
             ("nice", -21),
             ("rt_priority", 0),
             ("rt_priority", 100),
+            ("slice_us", 99),
+            ("slice_us", 100_001),
         ] {
             let e = graph(key, bad).unwrap_err().to_string();
             assert!(
@@ -840,6 +868,13 @@ mod tests {
                 "{key} = {bad}: {e}"
             );
         }
+        let e = parse(
+            "[graph]\nname = \"t\"\n[[process]]\nid = \"a\"\nbinary = \"sh\"\n\
+             rt_priority = 10\nslice_us = 200\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`slice_us`") && e.contains("rt_priority"), "{e}");
     }
 
     #[test]

@@ -328,6 +328,8 @@ struct Run<'g> {
     attempts: Vec<(Plan, Option<GroundTruth>)>,
     aborted_motors: bool,
     go_at: Option<Instant>,
+    /// Whether the kernel's lack of custom slices (`slice_us`) was warned about.
+    warned_slices: bool,
 }
 
 impl<'g> Run<'g> {
@@ -358,6 +360,7 @@ impl<'g> Run<'g> {
             attempts: Vec::new(),
             aborted_motors: false,
             go_at: None,
+            warned_slices: false,
         }
     }
 
@@ -434,6 +437,22 @@ impl<'g> Run<'g> {
                 p.id
             ));
         }
+        if let Some(us) = p.slice_us {
+            if let Err(e) = sys::set_slice(pid, us) {
+                sys::send_signal(pid, sys::SIGKILL);
+                return Err(format!("cannot set slice_us {us} for {:?}: {e}", p.id));
+            }
+            // Kernels before 6.12 accept the call and keep their default slice.
+            if sys::slice_of(pid).ok().flatten() != Some(us) && !self.warned_slices {
+                self.warned_slices = true;
+                eprintln!(
+                    "[launch] warning: this kernel does not take per-process time slices \
+                     (EEVDF custom slices, Linux 6.12+): slice_us ignored, {:?} runs the \
+                     default slice",
+                    p.id
+                );
+            }
+        }
         let ready_timeout = Duration::from_secs_f64(self.graph.meta.ready_timeout_s);
         let st = &mut self.procs[i];
         st.pid = Some(pid);
@@ -448,6 +467,9 @@ impl<'g> Run<'g> {
         }
         if let Some(n) = p.rt_priority {
             how += &format!(", SCHED_FIFO {n}");
+        }
+        if let Some(us) = p.slice_us {
+            how += &format!(", slice {us} µs");
         }
         eprintln!("[launch] started {} ({how})", p.id);
         Ok(())

@@ -158,6 +158,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         cpu: None,
         // Only the main chain runs under the run's policy (below).
         rt_priority: None,
+        slice_us: None,
         prefix: prefix.clone(),
         dir: dir.clone(),
         buffer: cfg.buffer,
@@ -185,6 +186,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
             index: i,
             cpu: cfg.pin.cpu_of(i, cpus),
             rt_priority: cfg.sched.rt_priority_of(i),
+            slice_us: cfg.sched.slice_us_of(i, cfg.hops),
             ..base.clone()
         });
     }

@@ -90,18 +90,46 @@ pub enum Sched {
     /// left of the producers' turns runs after the chain. Needs `CAP_SYS_NICE` or an
     /// `RLIMIT_RTPRIO` of at least `FIFO_BASE + hops`.
     Fifo,
+    /// The normal policy with EEVDF time slices (`sched_setattr`, Linux 6.12+, no privilege)
+    /// shortening along the data path ([`Sched::slice_us_of`]): a shorter slice is an earlier
+    /// virtual deadline, so each consumer preempts its producer when woken and runs before the
+    /// rest of the producer's turn, as under [`Sched::Fifo`]. The supervisor and the extra scan
+    /// subscribers keep the kernel's default slice.
+    Slices,
 }
 
 impl Sched {
     /// The source's real-time priority under [`Sched::Fifo`].
     pub const FIFO_BASE: i32 = 10;
 
+    /// The final sink's slice under [`Sched::Slices`], µs (the kernel's shortest).
+    pub const SLICE_MIN_US: u32 = 100;
+    /// How much longer each process's slice is than its consumer's under [`Sched::Slices`], µs.
+    pub const SLICE_STEP_US: u32 = 150;
+
     /// The real-time priority of main-chain process `index` (0 = the source, `hops` = the final
-    /// sink), `None` for the normal policy.
+    /// sink), `None` for the normal policies.
     pub fn rt_priority_of(self, index: usize) -> Option<i32> {
         match self {
-            Sched::Other => None,
+            Sched::Other | Sched::Slices => None,
             Sched::Fifo => Some(Self::FIFO_BASE + i32::try_from(index).unwrap_or(0).min(80)),
+        }
+    }
+
+    /// The time slice of main-chain process `index` of a chain of `hops` under
+    /// [`Sched::Slices`], µs: [`Sched::SLICE_MIN_US`] at the final sink, [`Sched::SLICE_STEP_US`]
+    /// more per process upstream (at 4 hops: 700, 550, 400, 250, 100 µs from the source; the
+    /// kernel's default on 2 CPUs is 1400). `None` otherwise.
+    pub fn slice_us_of(self, index: usize, hops: usize) -> Option<u32> {
+        let above = u32::try_from(hops.saturating_sub(index)).unwrap_or(u32::MAX);
+        match self {
+            Sched::Slices => Some(
+                Self::SLICE_STEP_US
+                    .saturating_mul(above)
+                    .saturating_add(Self::SLICE_MIN_US)
+                    .min(*lodestar_node::sys::SLICE_US_RANGE.end()),
+            ),
+            Sched::Other | Sched::Fifo => None,
         }
     }
 
@@ -110,6 +138,7 @@ impl Sched {
         match self {
             Sched::Other => "other",
             Sched::Fifo => "fifo",
+            Sched::Slices => "slices",
         }
     }
 }
@@ -120,7 +149,8 @@ impl FromStr for Sched {
         match s {
             "other" => Ok(Sched::Other),
             "fifo" => Ok(Sched::Fifo),
-            _ => Err(bad("sched", format!("{s:?} is not other|fifo"))),
+            "slices" => Ok(Sched::Slices),
+            _ => Err(bad("sched", format!("{s:?} is not other|fifo|slices"))),
         }
     }
 }

@@ -54,7 +54,8 @@ pub struct FloorConfig {
     /// CPU placement of the two processes.
     pub pin: Pin,
     /// Scheduling policy: under [`Sched::Fifo`] ping and pong take the priorities of a chain's
-    /// first two processes (pong preempts ping when woken, as a consumer its producer).
+    /// first two processes (pong preempts ping when woken, as a consumer its producer); under
+    /// [`Sched::Slices`] the slices of a one-hop chain.
     pub sched: Sched,
     /// Round trips measured (each gives two one-way samples).
     pub round_trips: u64,
@@ -130,6 +131,9 @@ pub struct FloorSpec {
     /// `SCHED_FIFO` at this priority (`None`: the normal policy).
     #[serde(default)]
     pub rt_priority: Option<i32>,
+    /// EEVDF time slice, µs (`None`: the kernel's default).
+    #[serde(default)]
+    pub slice_us: Option<u32>,
     /// Round trips per second (ping only), `None` = back to back.
     #[serde(default)]
     pub rate_hz: Option<f64>,
@@ -184,6 +188,10 @@ pub fn run_side(spec: &FloorSpec) -> std::io::Result<()> {
     if let Some(n) = spec.rt_priority {
         lodestar_node::sys::set_fifo(std::process::id(), n)
             .map_err(|e| std::io::Error::new(e.kind(), format!("SCHED_FIFO {n}: {e}")))?;
+    }
+    if let Some(us) = spec.slice_us {
+        lodestar_node::sys::set_slice(std::process::id(), us)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("slice {us} µs: {e}")))?;
     }
     let page = SharedPage::from_inherited(spec.page_fd)?;
     let (mut ab, mut ba) = match (spec.mechanism, spec.eventfds) {
@@ -295,6 +303,7 @@ pub fn run_floor(cfg: &FloorConfig) -> Result<FloorResult, FloorError> {
             cpu: cfg.pin.cpu_of(i, cpus),
             // Ping is the producer (a chain's source), pong its consumer.
             rt_priority: cfg.sched.rt_priority_of(usize::from(side == Side::Pong)),
+            slice_us: cfg.sched.slice_us_of(usize::from(side == Side::Pong), 1),
             rate_hz: cfg.rate.hz(),
             out: out.clone(),
         };

@@ -86,6 +86,10 @@ pub fn run_node(json: &str) -> Result<(), String> {
                 lodestar_node::sys::set_fifo(std::process::id(), n)
                     .map_err(|e| format!("{}: SCHED_FIFO {n}: {e}", s.name()))?;
             }
+            if let Some(us) = s.slice_us {
+                lodestar_node::sys::set_slice(std::process::id(), us)
+                    .map_err(|e| format!("{}: slice {us} µs: {e}", s.name()))?;
+            }
             if s.is_supervisor() {
                 let nice = stage::SUPERVISOR_NICE;
                 lodestar_node::sys::set_nice(std::process::id(), nice)

@@ -67,6 +67,9 @@ pub struct StageSpec {
     /// `SCHED_FIFO` at this priority (`None`: the normal policy).
     #[serde(default)]
     pub rt_priority: Option<i32>,
+    /// EEVDF time slice, µs (`None`: the kernel's default; see `Sched::Slices`).
+    #[serde(default)]
+    pub slice_us: Option<u32>,
     /// iceoryx2 `config.global.prefix` of the run.
     pub prefix: String,
     /// The run's folder: iceoryx2 root path, UDS sockets, sink records.
@@ -530,6 +533,7 @@ mod tests {
             samples: 10,
             cpu: None,
             rt_priority: None,
+            slice_us: None,
             prefix: "x_".into(),
             dir: "/tmp".into(),
             buffer: 2,
