@@ -2,7 +2,7 @@
 # The bench matrix of the README's results table: every case with 3 interleaved rounds, one
 # after another, each case's output (stderr lines and the JSON last line) in DIR/<case>.txt.
 # Run from the repository root: shared/bench/results/matrix.sh DIR
-# (used for 2026-12-13-session3/ to 2026-12-14-session6/; table.py DIR prints the table).
+# (used for 2026-12-13-session3/ to 2026-12-21-session8/; table.py DIR prints the table).
 set -euo pipefail
 out="${1:?usage: shared/bench/results/matrix.sh DIR}"
 mkdir -p "$out"
@@ -22,5 +22,7 @@ run r12.5_2048_3_same  --rate 12.5 --beams 2048 --subscribers 3 --duration 24
 run rsat_1024_1_same   --rate saturation --beams 1024 --duration 3
 run r1000_1024_1_split --rate 1000 --beams 1024 --duration 6 --pin split
 run r1000_1024_1_none  --rate 1000 --beams 1024 --duration 6 --pin none
+run r1000_1024_1_other --rate 1000 --beams 1024 --duration 6 --sched other
+run r1000_2048_3_other --rate 1000 --beams 2048 --subscribers 3 --duration 6 --sched other
 run r1000_1024_1_fifo  --rate 1000 --beams 1024 --duration 6 --sched fifo
 run r1000_2048_3_fifo  --rate 1000 --beams 2048 --subscribers 3 --duration 6 --sched fifo

@@ -10,15 +10,18 @@ if len(sys.argv) != 2:
 here = pathlib.Path(sys.argv[1])
 order = ["12.5", "100", "1000", "saturation"]
 rows = []
+runs = []
 for f in sorted(p for p in here.glob("r*.txt") if not p.name.startswith("repeat")):
     lines = [l for l in f.read_text().splitlines() if l.startswith("{")]
-    if not lines:
-        continue
-    d = json.loads(lines[-1])
+    if lines:
+        runs.append(json.loads(lines[-1]))
+# The bench's default policy is not named in the table: `slices` since session 8, `other` before.
+default = "slices" if any(d["runs"][0].get("sched") == "slices" for d in runs) else "other"
+for d in runs:
     g, u = d["runs"][0], d["runs"][1]
     fl = d["floor_one_way_ns"]["p50"]
     rate = "saturation" if g["rate_hz"] == 0 else f"{g['rate_hz']:g}"
-    pin = g["pin"] if g.get("sched", "other") == "other" else f"{g['pin']}, {g['sched']}"
+    pin = g["pin"] if g.get("sched", "other") == default else f"{g['pin']}, {g['sched']}"
     rows.append((order.index(rate) if rate in order else 9, g["beams"], g["subscribers"], pin, rate, g, u, fl,
                  d.get("round_ratios_p50", []), d["machine"]["loadavg"][0]))
 rows.sort(key=lambda r: (r[3] != "same", r[3], r[0], r[1], r[2]))
