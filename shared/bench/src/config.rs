@@ -133,7 +133,7 @@ impl Sched {
         }
     }
 
-    /// `other` or `fifo`.
+    /// `other`, `fifo` or `slices`.
     pub fn label(self) -> &'static str {
         match self {
             Sched::Other => "other",
@@ -504,6 +504,40 @@ impl ChainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The policies parse and print back; slices shorten by a step per process along the
+    /// chain down to the kernel's shortest at the final sink, within the kernel's range; the
+    /// real-time priorities rise; each policy has only its own.
+    #[test]
+    fn policies_parse_and_give_their_own_parameters_only() {
+        for s in [Sched::Other, Sched::Fifo, Sched::Slices] {
+            assert_eq!(s.label().parse::<Sched>().unwrap(), s);
+        }
+        assert!("rr".parse::<Sched>().is_err());
+        let slices: Vec<_> = (0..=4).map(|i| Sched::Slices.slice_us_of(i, 4)).collect();
+        assert_eq!(
+            slices,
+            [Some(700), Some(550), Some(400), Some(250), Some(100)]
+        );
+        assert_eq!(
+            (
+                Sched::Slices.slice_us_of(0, 1),
+                Sched::Slices.slice_us_of(1, 1)
+            ),
+            (Some(250), Some(100)),
+            "the floor: a one-hop chain"
+        );
+        let range = lodestar_node::sys::SLICE_US_RANGE;
+        assert_eq!(Sched::Slices.slice_us_of(0, 10_000), Some(*range.end()));
+        assert!(slices.iter().flatten().all(|us| range.contains(us)));
+        for i in 0..=4 {
+            assert_eq!(Sched::Slices.rt_priority_of(i), None);
+            assert_eq!(Sched::Other.rt_priority_of(i), None);
+            assert_eq!(Sched::Other.slice_us_of(i, 4), None);
+            assert_eq!(Sched::Fifo.slice_us_of(i, 4), None);
+            assert_eq!(Sched::Fifo.rt_priority_of(i), Some(10 + i as i32));
+        }
+    }
 
     #[test]
     fn transports_parse_and_print_back() {

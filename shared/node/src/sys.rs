@@ -218,25 +218,22 @@ struct SchedAttr {
 /// (it clamps to 0.1–100 ms).
 pub const SLICE_US_RANGE: core::ops::RangeInclusive<u32> = 100..=100_000;
 
-/// Gives process (thread) `pid` a time slice of `slice_us` µs under the normal policy
-/// (`SCHED_OTHER`, its nice value kept): `sched_setattr(2)` with `sched_runtime`, the custom
-/// slices of the EEVDF scheduler (Linux 6.12 and later). A shorter slice is an earlier virtual
-/// deadline: a woken process with a shorter slice than the running one preempts it, and among
-/// runnable processes of equal standing the one with the shortest slice runs first. Needs no
-/// privilege. Older kernels accept the call and ignore the slice; [`slice_of`] then reads
-/// `None`. Refuses a slice outside [`SLICE_US_RANGE`] and a process under a real-time policy
+/// Gives process (thread) `pid` a time slice of `slice_us` µs under its normal policy
+/// (`SCHED_OTHER`, `SCHED_BATCH` or `SCHED_IDLE`, kept, with its nice value and flags):
+/// `sched_setattr(2)` with `sched_runtime`, the custom slices of the EEVDF scheduler (Linux
+/// 6.12 and later). A shorter slice is an earlier virtual deadline: a woken process with a
+/// shorter slice than the running one preempts it, and among runnable processes of equal
+/// standing the one with the shortest slice runs first. Needs no privilege. Older kernels
+/// accept the call and ignore the slice ([`slice_of`] does not read it back). Refuses a slice
+/// outside [`SLICE_US_RANGE`] and a process under a real-time or deadline policy
 /// (`InvalidInput`).
 pub fn set_slice(pid: u32, slice_us: u32) -> std::io::Result<()> {
-    if !SLICE_US_RANGE.contains(&slice_us) || rt_priority_of(pid)?.is_some() {
+    let mut attr = sched_attr_of(pid)?;
+    if !SLICE_US_RANGE.contains(&slice_us) || !is_normal_policy(attr.sched_policy) {
         return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
     }
-    let attr = SchedAttr {
-        size: core::mem::size_of::<SchedAttr>() as u32,
-        sched_policy: libc::SCHED_OTHER as u32,
-        sched_nice: nice_of(pid)?,
-        sched_runtime: u64::from(slice_us) * 1000,
-        ..SchedAttr::default()
-    };
+    attr.size = core::mem::size_of::<SchedAttr>() as u32;
+    attr.sched_runtime = u64::from(slice_us) * 1000;
     let pid = libc::pid_t::try_from(pid)
         .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
     // SAFETY: `attr` is a live sched_attr whose `size` is its own; the kernel only reads it.
@@ -248,10 +245,15 @@ pub fn set_slice(pid: u32, slice_us: u32) -> std::io::Result<()> {
     }
 }
 
-/// The time slice the scheduler gives process (thread) `pid`, in µs (`sched_getattr(2)`): a
-/// custom one ([`set_slice`]) or the kernel's default. `None` under a real-time policy and on
-/// kernels that report none (before Linux 6.12).
-pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
+/// Whether `policy` is one of the normal (fair) policies.
+fn is_normal_policy(policy: u32) -> bool {
+    [libc::SCHED_OTHER, libc::SCHED_BATCH, libc::SCHED_IDLE]
+        .iter()
+        .any(|&p| policy == p as u32)
+}
+
+/// Process (thread) `pid`'s scheduling attributes (`sched_getattr(2)`).
+fn sched_attr_of(pid: u32) -> std::io::Result<SchedAttr> {
     let tid = libc::pid_t::try_from(pid)
         .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
     let mut attr = SchedAttr::default();
@@ -267,14 +269,20 @@ pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
             0,
         )
     };
-    if rc != 0 {
-        return Err(std::io::Error::last_os_error());
+    if rc == 0 {
+        Ok(attr)
+    } else {
+        Err(std::io::Error::last_os_error())
     }
-    let normal = [libc::SCHED_OTHER, libc::SCHED_BATCH, libc::SCHED_IDLE]
-        .iter()
-        .any(|&p| attr.sched_policy == p as u32);
+}
+
+/// The time slice the scheduler gives process (thread) `pid`, in µs (`sched_getattr(2)`): a
+/// custom one ([`set_slice`]) or the kernel's default. `None` under a real-time or deadline
+/// policy and on kernels that report none (before Linux 6.12).
+pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
+    let attr = sched_attr_of(pid)?;
     let us = u32::try_from(attr.sched_runtime / 1000).unwrap_or(u32::MAX);
-    Ok((normal && us > 0).then_some(us))
+    Ok((is_normal_policy(attr.sched_policy) && us > 0).then_some(us))
 }
 
 /// Whether this kernel takes custom time slices ([`set_slice`]): tried on a short-lived thread
@@ -703,6 +711,17 @@ mod tests {
         );
         assert_eq!(probe_slice(), after == Some(250), "the probe agrees");
         assert_eq!(nice_of(child.id()).unwrap(), 5, "the nice value is kept");
+        // SAFETY: `param` is a live sched_param; plain integer arguments otherwise.
+        let batch = unsafe {
+            let param = libc::sched_param { sched_priority: 0 };
+            libc::sched_setscheduler(child.id() as libc::pid_t, libc::SCHED_BATCH, &param)
+        };
+        assert_eq!(batch, 0, "{}", std::io::Error::last_os_error());
+        set_slice(child.id(), 300).unwrap();
+        // SAFETY: plain integer argument.
+        let policy = unsafe { libc::sched_getscheduler(child.id() as libc::pid_t) };
+        assert_eq!(policy, libc::SCHED_BATCH, "the policy is kept");
+        assert_eq!(nice_of(child.id()).unwrap(), 5);
         for bad in [0, 99, 100_001] {
             assert_eq!(
                 set_slice(child.id(), bad).unwrap_err().kind(),
