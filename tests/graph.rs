@@ -868,24 +868,27 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// A graph file (in the temp dir) of one motor bridge whose `[[process]]` table also has the
+/// line `key_line`; graph name `name`.
+fn bridge_graph(name: &str, key_line: &str) -> std::path::PathBuf {
+    let graph = std::env::temp_dir().join(format!("lodestar-{name}-{}.toml", std::process::id()));
+    std::fs::write(
+        &graph,
+        format!(
+            "[graph]\nname = \"{name}\"\n\n[[process]]\nid = \"bridge\"\n\
+             binary = \"lodestar-motor-bridge\"\n\
+             subscribes = [\"lodestar/operator/command\"]\n\
+             publishes = [\"lodestar/motor/wheel_cmd\"]\n{key_line}\n"
+        ),
+    )
+    .unwrap();
+    graph
+}
+
 #[test]
 fn rt_priority_runs_the_process_under_sched_fifo_or_refuses_to_start() {
     let _serial = serial();
-    let graph = std::env::temp_dir().join(format!("lodestar-rt-{}.toml", std::process::id()));
-    std::fs::write(
-        &graph,
-        r#"[graph]
-name = "rt"
-
-[[process]]
-id = "bridge"
-binary = "lodestar-motor-bridge"
-subscribes = ["lodestar/operator/command"]
-publishes = ["lodestar/motor/wheel_cmd"]
-rt_priority = 21
-"#,
-    )
-    .unwrap();
+    let graph = bridge_graph("rt", "rt_priority = 21");
     let prefix = unique_prefix("rt");
     let permitted = lodestar_node::sys::probe_fifo(21).is_ok();
     let run = Launch::start(graph.to_str().unwrap(), &["--timeout", "20"], &prefix);
@@ -918,21 +921,7 @@ rt_priority = 21
 #[test]
 fn slice_us_gives_the_process_its_time_slice() {
     let _serial = serial();
-    let graph = std::env::temp_dir().join(format!("lodestar-slice-{}.toml", std::process::id()));
-    std::fs::write(
-        &graph,
-        r#"[graph]
-name = "slice"
-
-[[process]]
-id = "bridge"
-binary = "lodestar-motor-bridge"
-subscribes = ["lodestar/operator/command"]
-publishes = ["lodestar/motor/wheel_cmd"]
-slice_us = 300
-"#,
-    )
-    .unwrap();
+    let graph = bridge_graph("slice", "slice_us = 300");
     let prefix = unique_prefix("slice");
     let slices = lodestar_node::sys::probe_slice();
     let run = Launch::start(graph.to_str().unwrap(), &["--timeout", "20"], &prefix);
