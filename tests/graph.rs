@@ -24,7 +24,8 @@
 //!   `rt_priority` is the process's SCHED_FIFO priority where the launcher may set it; elsewhere
 //!   the launch stops with the reason (exit code 1) and nothing is left running.
 //! - `slice_us_gives_the_process_its_time_slice`: a graph's `slice_us` is the process's EEVDF
-//!   slice (on a kernel with custom slices; elsewhere the launcher warns and it runs).
+//!   slice (on a kernel with custom slices; elsewhere the launcher warns and it runs all the
+//!   same: a slice is a latency hint, unlike `rt_priority`).
 //! - `bench_measures_the_graph_the_uds_chain_and_the_floor`: `lodestar bench` as a user runs it
 //!   (`--json --out DIR`): both pipelines measured over the four hops with no drop at 200 Hz, the
 //!   floor measured, the SVG written, nothing left in /dev/shm.
@@ -928,9 +929,10 @@ fn slice_us_gives_the_process_its_time_slice() {
     let pid = run
         .child_pid("bridge", Duration::from_secs(30))
         .expect("bridge started");
-    run.wait_line("started bridge (pid", Duration::from_secs(5))
-        .filter(|l| l.contains("slice 300 µs"))
+    let started = run
+        .wait_line("started bridge (pid", Duration::from_secs(5))
         .expect("the launcher says so");
+    assert_eq!(started.contains("slice 300 µs"), slices, "{started}");
     let slice = lodestar_node::sys::slice_of(pid).unwrap();
     if slices {
         assert_eq!(slice, Some(300));
@@ -941,10 +943,9 @@ fn slice_us_gives_the_process_its_time_slice() {
     let f = run.finish(Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(130), "{}", f.stderr_text());
     assert_eq!(
-        f.stderr_text()
-            .contains("does not take per-process time slices"),
+        f.stderr_text().contains("slice_us ignored"),
         !slices,
-        "warned only without custom slices: {}",
+        "warned (and run) only without custom slices: {}",
         f.stderr_text()
     );
     assert!(!alive(pid), "bridge still running");

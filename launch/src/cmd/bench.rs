@@ -132,12 +132,17 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
              CAP_SYS_NICE or an RLIMIT_RTPRIO of at least {top})"
         );
     }
-    if sched == Sched::Slices && !lodestar_node::sys::probe_slice() {
+    // Without custom slices (an older kernel, or a sandbox that refuses sched_setattr) the
+    // run is the normal policy, and says so in its output.
+    let sched = if sched == Sched::Slices && !lodestar_node::sys::probe_slice() {
         eprintln!(
-            "lodestar bench: warning: this kernel does not take per-process time slices (EEVDF \
-             custom slices, Linux 6.12+): --sched slices runs as --sched other"
+            "lodestar bench: warning: per-process time slices (EEVDF custom slices, Linux \
+             6.12+) cannot be set here: running --sched other"
         );
-    }
+        Sched::Other
+    } else {
+        sched
+    };
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Ok(super::args::usage_error("--duration must be > 0"));
     }

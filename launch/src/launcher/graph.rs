@@ -121,7 +121,9 @@ pub struct ProcessSpec {
     /// the running one preempts it and runs before the other runnable ones. Slices that shorten
     /// along the data path run each stage before the rest of its producer's turn, as rising
     /// `rt_priority` does without the privilege. Not with `rt_priority`. Unset = the kernel's
-    /// default slice; a kernel without custom slices is warned about and runs the default.
+    /// default slice. A hint, not a requirement: where it cannot be set (a kernel without custom
+    /// slices, a sandbox that refuses `sched_setattr`) the launcher warns once and the process
+    /// runs the default slice.
     #[serde(default)]
     pub slice_us: Option<u32>,
     /// The process's own parameters (validated by the process's `validate_params`).

@@ -437,21 +437,26 @@ impl<'g> Run<'g> {
                 p.id
             ));
         }
-        if let Some(us) = p.slice_us {
-            if let Err(e) = sys::set_slice(pid, us) {
-                sys::send_signal(pid, sys::SIGKILL);
-                return Err(format!("cannot set slice_us {us} for {:?}: {e}", p.id));
-            }
-            // Kernels before 6.12 accept the call and keep their default slice.
-            if sys::slice_of(pid).ok().flatten() != Some(us) && !self.warned_slices {
-                self.warned_slices = true;
-                eprintln!(
-                    "[launch] warning: this kernel does not take per-process time slices \
-                     (EEVDF custom slices, Linux 6.12+): slice_us ignored, {:?} runs the \
-                     default slice",
-                    p.id
-                );
-            }
+        // A slice is a latency hint, not a requirement (unlike `rt_priority`): where it cannot
+        // be set the process runs the default slice, with one warning per launch. Kernels
+        // before 6.12 accept the call and keep their default slice.
+        let slice_set = p.slice_us.map(|us| match sys::set_slice(pid, us) {
+            Ok(()) if sys::slice_of(pid).ok().flatten() == Some(us) => Ok(()),
+            Ok(()) => Err(
+                "this kernel does not take per-process time slices (EEVDF custom \
+                           slices, Linux 6.12+)"
+                    .to_string(),
+            ),
+            Err(e) => Err(format!("sched_setattr: {e}")),
+        });
+        if let Some(Err(why)) = &slice_set
+            && !self.warned_slices
+        {
+            self.warned_slices = true;
+            eprintln!(
+                "[launch] warning: {why}: slice_us ignored, {:?} runs the default slice",
+                p.id
+            );
         }
         let ready_timeout = Duration::from_secs_f64(self.graph.meta.ready_timeout_s);
         let st = &mut self.procs[i];
@@ -468,7 +473,7 @@ impl<'g> Run<'g> {
         if let Some(n) = p.rt_priority {
             how += &format!(", SCHED_FIFO {n}");
         }
-        if let Some(us) = p.slice_us {
+        if let (Some(us), Some(Ok(()))) = (p.slice_us, &slice_set) {
             how += &format!(", slice {us} µs");
         }
         eprintln!("[launch] started {} ({how})", p.id);
