@@ -1439,51 +1439,40 @@ mod tests {
                 })
                 .collect()
         };
-        let priorities = |sched: Sched| values(sched, "rt_priority");
-        let fifo = priorities(Sched::Fifo);
-        let expect = |id: &str| match id {
-            "scan" => Some(10),
-            "landmarks" => Some(11),
-            "orientation" => Some(12),
-            "controller" => Some(13),
-            "motor-bridge" => Some(14),
-            _ => None,
-        };
-        assert_eq!(fifo.len(), 8, "{fifo:?}");
-        for (id, p) in &fifo {
-            assert_eq!(*p, expect(id), "{id}");
+        // Per policy: the key it sets, and its value per data-path stage (in `STAGES` order).
+        let cases = [
+            (Sched::Fifo, "rt_priority", [10, 11, 12, 13, 14]),
+            (Sched::Slices, "slice_us", [700, 550, 400, 250, 100]),
+        ];
+        for (sched, key, per_stage) in cases {
+            let got = values(sched, key);
+            assert_eq!(got.len(), 8, "{got:?}");
+            for (id, v) in &got {
+                let expect = STAGES.iter().position(|s| s == id).map(|k| per_stage[k]);
+                assert_eq!(*v, expect, "{sched:?}, {key} of {id}");
+            }
+            for (k, stage) in STAGES.iter().enumerate() {
+                let chain = match sched {
+                    Sched::Fifo => sched.rt_priority_of(k).map(i64::from),
+                    _ => sched.slice_us_of(k, STAGES.len() - 1).map(i64::from),
+                };
+                assert_eq!(
+                    chain,
+                    Some(per_stage[k]),
+                    "{stage}: the chain's stage {k} gets the same"
+                );
+            }
         }
-        for (k, stage) in STAGES.iter().enumerate() {
-            assert_eq!(
-                expect(stage).map(|p| p as i32),
-                Sched::Fifo.rt_priority_of(k),
-                "{stage}: the chain's stage {k} gets the same"
-            );
-        }
-        assert!(priorities(Sched::Other).iter().all(|(_, p)| p.is_none()));
-        assert!(priorities(Sched::Slices).iter().all(|(_, p)| p.is_none()));
-        let slices = values(Sched::Slices, "slice_us");
-        let expect = |id: &str| match id {
-            "scan" => Some(700),
-            "landmarks" => Some(550),
-            "orientation" => Some(400),
-            "controller" => Some(250),
-            "motor-bridge" => Some(100),
-            _ => None,
-        };
-        assert_eq!(slices.len(), 8, "{slices:?}");
-        for (id, s) in &slices {
-            assert_eq!(*s, expect(id), "{id}");
-        }
-        for (k, stage) in STAGES.iter().enumerate() {
-            assert_eq!(
-                expect(stage).map(|s| s as u32),
-                Sched::Slices.slice_us_of(k, STAGES.len() - 1),
-                "{stage}: the chain's stage {k} gets the same"
-            );
-        }
-        for sched in [Sched::Other, Sched::Fifo] {
-            assert!(values(sched, "slice_us").iter().all(|(_, s)| s.is_none()));
+        // Nobody has the other policies' keys.
+        for sched in [Sched::Other, Sched::Fifo, Sched::Slices] {
+            for key in ["rt_priority", "slice_us"] {
+                if !cases.iter().any(|&(s, k, _)| (s, k) == (sched, key)) {
+                    assert!(
+                        values(sched, key).iter().all(|(_, v)| v.is_none()),
+                        "{sched:?}: no {key}"
+                    );
+                }
+            }
         }
     }
 }

@@ -328,7 +328,7 @@ struct Run<'g> {
     attempts: Vec<(Plan, Option<GroundTruth>)>,
     aborted_motors: bool,
     go_at: Option<Instant>,
-    /// Whether the kernel's lack of custom slices (`slice_us`) was warned about.
+    /// Whether a `slice_us` that could not be set was warned about (once per launch).
     warned_slices: bool,
 }
 
@@ -438,17 +438,9 @@ impl<'g> Run<'g> {
             ));
         }
         // A slice is a latency hint, not a requirement (unlike `rt_priority`): where it cannot
-        // be set the process runs the default slice, with one warning per launch. Kernels
-        // before 6.12 accept the call and keep their default slice.
-        let slice_set = p.slice_us.map(|us| match sys::set_slice(pid, us) {
-            Ok(()) if sys::slice_of(pid).ok().flatten() == Some(us) => Ok(()),
-            Ok(()) => Err(
-                "this kernel does not take per-process time slices (EEVDF custom \
-                           slices, Linux 6.12+)"
-                    .to_string(),
-            ),
-            Err(e) => Err(format!("sched_setattr: {e}")),
-        });
+        // be set (an older kernel, a sandbox) the process runs the default slice, with one
+        // warning per launch.
+        let slice_set = p.slice_us.map(|us| sys::set_slice(pid, us));
         if let Some(Err(why)) = &slice_set
             && !self.warned_slices
         {

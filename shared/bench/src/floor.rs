@@ -185,14 +185,7 @@ pub fn run_side(spec: &FloorSpec) -> std::io::Result<()> {
     if let Some(cpu) = spec.cpu {
         pin_to_cpu(cpu)?;
     }
-    if let Some(n) = spec.rt_priority {
-        lodestar_node::sys::set_fifo(std::process::id(), n)
-            .map_err(|e| std::io::Error::new(e.kind(), format!("SCHED_FIFO {n}: {e}")))?;
-    }
-    if let Some(us) = spec.slice_us {
-        lodestar_node::sys::set_slice(std::process::id(), us)
-            .map_err(|e| std::io::Error::new(e.kind(), format!("slice {us} µs: {e}")))?;
-    }
+    crate::sys::set_own_policy(spec.rt_priority, spec.slice_us)?;
     let page = SharedPage::from_inherited(spec.page_fd)?;
     let (mut ab, mut ba) = match (spec.mechanism, spec.eventfds) {
         (Mechanism::Eventfd, Some((a, b))) => (

@@ -82,14 +82,8 @@ pub fn run_node(json: &str) -> Result<(), String> {
             if let Some(cpu) = s.cpu {
                 sys::pin_to_cpu(cpu).map_err(|e| format!("{}: pin to cpu {cpu}: {e}", s.name()))?;
             }
-            if let Some(n) = s.rt_priority {
-                lodestar_node::sys::set_fifo(std::process::id(), n)
-                    .map_err(|e| format!("{}: SCHED_FIFO {n}: {e}", s.name()))?;
-            }
-            if let Some(us) = s.slice_us {
-                lodestar_node::sys::set_slice(std::process::id(), us)
-                    .map_err(|e| format!("{}: slice {us} µs: {e}", s.name()))?;
-            }
+            sys::set_own_policy(s.rt_priority, s.slice_us)
+                .map_err(|e| format!("{}: {e}", s.name()))?;
             if s.is_supervisor() {
                 let nice = stage::SUPERVISOR_NICE;
                 lodestar_node::sys::set_nice(std::process::id(), nice)

@@ -8,6 +8,21 @@ use core::sync::atomic::{AtomicU32, AtomicU64};
 use std::io;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
 
+/// Puts this helper process under the run's policy for its place in the chain (a chain stage's
+/// or a floor side's): `SCHED_FIFO` at `rt_priority`, or the normal policy with a time slice of
+/// `slice_us` µs; nothing for neither. The error names what could not be set.
+pub fn set_own_policy(rt_priority: Option<i32>, slice_us: Option<u32>) -> io::Result<()> {
+    let me = std::process::id();
+    let named = |what: String| move |e: io::Error| io::Error::new(e.kind(), format!("{what}: {e}"));
+    if let Some(n) = rt_priority {
+        lodestar_node::sys::set_fifo(me, n).map_err(named(format!("SCHED_FIFO {n}")))?;
+    }
+    if let Some(us) = slice_us {
+        lodestar_node::sys::set_slice(me, us).map_err(named(format!("slice {us} µs")))?;
+    }
+    Ok(())
+}
+
 /// Pins the calling thread (the whole process when it is single-threaded) to `cpu`.
 #[allow(unsafe_code)]
 pub fn pin_to_cpu(cpu: usize) -> io::Result<()> {

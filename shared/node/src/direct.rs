@@ -353,16 +353,17 @@ impl Fanout {
 /// woken before a recorder or a viewer, and a supervisor at `nice = 10` after every consumer at
 /// 0, whatever order they registered in. A process that cannot be read comes last.
 fn urgency(pid: u32) -> (i32, u32, i32) {
-    let last = (0, u32::MAX, i32::MAX);
-    match crate::sys::rt_priority_of(pid) {
-        Ok(Some(p)) => (-p, 0, 0),
-        Ok(None) => match (crate::sys::slice_of(pid), crate::sys::nice_of(pid)) {
-            (Ok(slice), Ok(nice)) => (0, slice.unwrap_or(0), nice),
-            _ => last,
+    match crate::sys::sched_params_of(pid) {
+        Ok(p) => match p.rt_priority {
+            Some(rt) => (-rt, 0, 0),
+            None => (0, p.slice_us.unwrap_or(0), p.nice),
         },
-        Err(_) => last,
+        Err(_) => LEAST_URGENT,
     }
 }
+
+/// The key of a process that cannot be read (gone): after every other.
+const LEAST_URGENT: (i32, u32, i32) = (0, u32::MAX, i32::MAX);
 
 #[cfg(test)]
 mod tests {
@@ -433,7 +434,7 @@ mod tests {
     /// that is gone last.
     #[test]
     fn receivers_are_ordered_by_priority_then_slice_then_nice() {
-        use crate::sys::{SIGKILL, send_signal, set_fifo, set_nice, set_slice, slice_of};
+        use crate::sys::{SIGKILL, send_signal, set_fifo, set_nice, set_slice};
         let spawn = || {
             std::process::Command::new("sleep")
                 .arg("30")
@@ -441,9 +442,8 @@ mod tests {
                 .unwrap()
         };
         let (mut plain, mut short, mut niced, mut rt) = (spawn(), spawn(), spawn(), spawn());
-        set_slice(short.id(), 250).unwrap();
+        let slices = set_slice(short.id(), 250).is_ok();
         set_nice(niced.id(), 10).unwrap();
-        let slices = slice_of(short.id()).unwrap() == Some(250);
         let key = |c: &std::process::Child| urgency(c.id());
         if slices {
             assert!(
@@ -468,10 +468,7 @@ mod tests {
             send_signal(c.id(), SIGKILL);
             let _ = c.wait();
         }
-        assert!(
-            key(&niced) > (0, u32::MAX - 1, 19),
-            "a reaped process comes last"
-        );
+        assert_eq!(key(&niced), LEAST_URGENT, "a reaped process comes last");
     }
 
     /// A slot left live by a process that is gone is not rung (even while its wake word is

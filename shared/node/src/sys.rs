@@ -223,10 +223,11 @@ pub const SLICE_US_RANGE: core::ops::RangeInclusive<u32> = 100..=100_000;
 /// `sched_setattr(2)` with `sched_runtime`, the custom slices of the EEVDF scheduler (Linux
 /// 6.12 and later). A shorter slice is an earlier virtual deadline: a woken process with a
 /// shorter slice than the running one preempts it, and among runnable processes of equal
-/// standing the one with the shortest slice runs first. Needs no privilege. Older kernels
-/// accept the call and ignore the slice ([`slice_of`] does not read it back). Refuses a slice
-/// outside [`SLICE_US_RANGE`] and a process under a real-time or deadline policy
-/// (`InvalidInput`).
+/// standing the one with the shortest slice runs first. Needs no privilege. Errors:
+/// `InvalidInput` for a slice outside [`SLICE_US_RANGE`] or a process under a real-time or
+/// deadline policy; `Unsupported` where the kernel accepted the call but kept its own slice
+/// (before Linux 6.12: the slice is read back); the call's own error otherwise (a sandbox
+/// refusing it).
 pub fn set_slice(pid: u32, slice_us: u32) -> std::io::Result<()> {
     let mut attr = sched_attr_of(pid)?;
     if !SLICE_US_RANGE.contains(&slice_us) || !is_normal_policy(attr.sched_policy) {
@@ -234,15 +235,21 @@ pub fn set_slice(pid: u32, slice_us: u32) -> std::io::Result<()> {
     }
     attr.size = core::mem::size_of::<SchedAttr>() as u32;
     attr.sched_runtime = u64::from(slice_us) * 1000;
-    let pid = libc::pid_t::try_from(pid)
+    let tid = libc::pid_t::try_from(pid)
         .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
     // SAFETY: `attr` is a live sched_attr whose `size` is its own; the kernel only reads it.
-    let rc = unsafe { libc::syscall(libc::SYS_sched_setattr, pid, &attr as *const SchedAttr, 0) };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error())
+    let rc = unsafe { libc::syscall(libc::SYS_sched_setattr, tid, &attr as *const SchedAttr, 0) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(std::io::Error::new(e.kind(), format!("sched_setattr: {e}")));
     }
+    if slice_of(pid)? != Some(slice_us) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::Unsupported,
+            "this kernel does not take per-process time slices (EEVDF custom slices, Linux 6.12+)",
+        ));
+    }
+    Ok(())
 }
 
 /// Whether `policy` is one of the normal (fair) policies.
@@ -276,13 +283,37 @@ fn sched_attr_of(pid: u32) -> std::io::Result<SchedAttr> {
     }
 }
 
-/// The time slice the scheduler gives process (thread) `pid`, in µs (`sched_getattr(2)`): a
-/// custom one ([`set_slice`]) or the kernel's default. `None` under a real-time or deadline
-/// policy and on kernels that report none (before Linux 6.12).
-pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
+/// What the scheduler says of a process (one `sched_getattr(2)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SchedParams {
+    /// Its real-time priority under `SCHED_FIFO`/`SCHED_RR`, `None` under the other policies.
+    pub rt_priority: Option<i32>,
+    /// Its time slice in µs under a normal policy (custom or the kernel's default), `None`
+    /// under the others and on kernels that report none (before Linux 6.12).
+    pub slice_us: Option<u32>,
+    /// Its nice value (0 under the non-normal policies).
+    pub nice: i32,
+}
+
+/// Process (thread) `pid`'s scheduling parameters ([`SchedParams`]).
+pub fn sched_params_of(pid: u32) -> std::io::Result<SchedParams> {
     let attr = sched_attr_of(pid)?;
+    let normal = is_normal_policy(attr.sched_policy);
+    let realtime = [libc::SCHED_FIFO, libc::SCHED_RR]
+        .iter()
+        .any(|&p| attr.sched_policy == p as u32);
     let us = u32::try_from(attr.sched_runtime / 1000).unwrap_or(u32::MAX);
-    Ok((is_normal_policy(attr.sched_policy) && us > 0).then_some(us))
+    Ok(SchedParams {
+        rt_priority: realtime.then(|| i32::try_from(attr.sched_priority).unwrap_or(i32::MAX)),
+        slice_us: (normal && us > 0).then_some(us),
+        nice: if normal { attr.sched_nice } else { 0 },
+    })
+}
+
+/// The time slice the scheduler gives process (thread) `pid`, in µs: a custom one
+/// ([`set_slice`]) or the kernel's default ([`SchedParams::slice_us`]).
+pub fn slice_of(pid: u32) -> std::io::Result<Option<u32>> {
+    Ok(sched_params_of(pid)?.slice_us)
 }
 
 /// Whether this kernel takes custom time slices ([`set_slice`]): tried on a short-lived thread
@@ -291,8 +322,7 @@ pub fn probe_slice() -> bool {
     std::thread::spawn(|| {
         // SAFETY: gettid takes no arguments.
         let tid = u32::try_from(unsafe { libc::gettid() }).unwrap_or(0);
-        let us = *SLICE_US_RANGE.start();
-        set_slice(tid, us).is_ok() && slice_of(tid).ok().flatten() == Some(us)
+        set_slice(tid, *SLICE_US_RANGE.start()).is_ok()
     })
     .join()
     .unwrap_or(false)
@@ -703,13 +733,24 @@ mod tests {
         let mut child = Command::new("sleep").arg("30").spawn().unwrap();
         let before = slice_of(child.id()).unwrap();
         set_nice(child.id(), 5).unwrap();
-        set_slice(child.id(), 250).unwrap();
+        let set = set_slice(child.id(), 250);
         let after = slice_of(child.id()).unwrap();
-        assert!(
-            after == Some(250) || after == before,
-            "{before:?} -> {after:?}"
+        match &set {
+            Ok(()) => assert_eq!(after, Some(250)),
+            Err(e) => {
+                assert_eq!(e.kind(), std::io::ErrorKind::Unsupported, "{e}");
+                assert_eq!(after, before, "an older kernel keeps its slice");
+            }
+        }
+        assert_eq!(probe_slice(), set.is_ok(), "the probe agrees");
+        assert_eq!(
+            sched_params_of(child.id()).unwrap(),
+            SchedParams {
+                rt_priority: None,
+                slice_us: after,
+                nice: 5
+            }
         );
-        assert_eq!(probe_slice(), after == Some(250), "the probe agrees");
         assert_eq!(nice_of(child.id()).unwrap(), 5, "the nice value is kept");
         // SAFETY: `param` is a live sched_param; plain integer arguments otherwise.
         let batch = unsafe {
@@ -717,7 +758,7 @@ mod tests {
             libc::sched_setscheduler(child.id() as libc::pid_t, libc::SCHED_BATCH, &param)
         };
         assert_eq!(batch, 0, "{}", std::io::Error::last_os_error());
-        set_slice(child.id(), 300).unwrap();
+        assert_eq!(set_slice(child.id(), 300).is_ok(), set.is_ok());
         // SAFETY: plain integer argument.
         let policy = unsafe { libc::sched_getscheduler(child.id() as libc::pid_t) };
         assert_eq!(policy, libc::SCHED_BATCH, "the policy is kept");
@@ -745,6 +786,15 @@ mod tests {
                 assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");
                 assert_eq!(rt_priority_of(child.id()).unwrap(), None);
             }
+        }
+        let params = sched_params_of(child.id()).unwrap();
+        assert_eq!(params.rt_priority, rt_priority_of(child.id()).unwrap());
+        if params.rt_priority.is_some() {
+            assert_eq!(
+                (params.slice_us, params.nice),
+                (None, 0),
+                "no slice under FIFO"
+            );
         }
         // The probe agrees with what was possible on the child, and changes nothing here.
         assert_eq!(
