@@ -678,23 +678,34 @@ mod tests {
         let period = 5_000_000;
         let first = now() + period;
         let mut t = Periodic::start(first, period).unwrap();
-        for k in 0..3 {
+        // Ticks taken so far: the next one taken is tick `taken`.
+        let mut taken = 0;
+        for _ in 0..3 {
             assert!(t.wait().unwrap());
-            assert!(now() >= first + k * period, "tick {k} early");
+            assert!(now() >= first + taken * period, "tick {taken} early");
+            taken += 1;
         }
-        // Fall 4+ periods behind: the next read finds at least 4 expirations.
+        // A loaded machine may have delayed those waits past later ticks, read with them: take
+        // those first, so that the next wait reads the timer again.
+        while t.owed > 0 {
+            assert!(t.wait().unwrap());
+            taken += 1;
+        }
+        // Fall 4+ periods behind: the next read finds at least 4 expirations (the sleep is
+        // never short), takes one and owes the rest.
         std::thread::sleep(std::time::Duration::from_nanos(4 * period + period / 2));
         assert!(t.wait().unwrap());
+        taken += 1;
         let owed = t.owed;
         assert!(owed >= 3, "owed {owed}");
         for _ in 0..owed {
             assert!(t.wait().unwrap());
+            taken += 1;
         }
         assert_eq!(t.owed, 0);
-        // Every tick taken so far is tick `k` in order; the next is never before its time.
-        let k = 3 + 1 + owed;
+        // Every tick taken so far came in order; the next is never before its time.
         assert!(t.wait().unwrap());
-        assert!(now() >= first + k * period, "tick {k} early");
+        assert!(now() >= first + taken * period, "tick {taken} early");
         // Rates to periods: exact for the bench's rates, none without a finite positive rate.
         assert_eq!(Periodic::period_ns(1000.0), Some(1_000_000));
         assert_eq!(Periodic::period_ns(12.5), Some(80_000_000));
