@@ -13,6 +13,13 @@
 //!
 //! Only the calling thread is counted (other test threads run concurrently); deallocations are
 //! not counted.
+//!
+//! [`SyscallTracer`] does the same for system calls: a seccomp filter whose every call a
+//! supervisor thread writes down and lets run (see its module docs).
+
+mod syscalls;
+
+pub use syscalls::{Syscall, SyscallTracer, gettid};
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
