@@ -8,9 +8,9 @@
 //! paced loop: the periodic timer's `read`, then `send_copy` of the sweep). A seccomp tracer
 //! ([`lodestar_testkit::SyscallTracer`]) writes down every system call of these threads over
 //! a window of steady-state scans, and the test asserts what each thread may call per scan:
-//! - a consumer stage: `futex` only — at most one wait (its loop blocking on its wake word)
-//!   and one wake per thread it rings (an outbox calls `FUTEX_WAKE` only for a receiver that
-//!   sleeps);
+//! - a consumer stage: `futex` only — waits (its loop blocking on its wake word, at most two
+//!   per sample it is rung for) and at most one wake per thread it rings (an outbox calls
+//!   `FUTEX_WAKE` only for a receiver that sleeps);
 //! - the source: its timer's `read` once per scan and the landmarks' wake;
 //! - the supervisor (beside the data path, not on it) is reported, and held to `futex` too.
 
@@ -66,6 +66,16 @@ fn stage<C: lodestar_node::ServiceConfig + Send + 'static>(
     }
 }
 
+/// Removes the domain's files when the test ends, also when it fails (the stages' mappings
+/// stay valid until the process exits).
+struct Cleanup(Domain);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        self.0.remove_all();
+    }
+}
+
 /// `name × count` of one thread's calls, for messages.
 fn summary(calls: &[&Syscall]) -> BTreeMap<String, usize> {
     let mut m = BTreeMap::new();
@@ -88,6 +98,7 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
         .expect("seccomp user notification (Linux 5.5+) for the system call tracer");
     let me = gettid();
     let domain = Domain::with_prefix(&format!("lodestar_sys_{}_", std::process::id()));
+    let cleanup = Cleanup(domain.clone());
     let record = std::env::temp_dir().join(format!("lodestar-sys-{}.json", std::process::id()));
     let diameter = lodestar_bench::work::LANDMARK_DIAMETER_M;
     // The bench graph's processes and params (`lodestar bench`'s generated graph), the
@@ -226,8 +237,14 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
         let waits = c.iter().filter(|c| c.is_futex_wait()).count() as u64;
         let wakes = c.iter().filter(|c| c.is_futex_wake()).count() as u64;
         let (inputs, rings) = per_scan[id];
+        // A wait returns for a notify's increment of the wake word (at once, if it came
+        // between the loop's check and the wait) or for its `FUTEX_WAKE` (which a notifier
+        // makes when it saw the loop asleep, and which can come late and end the next wait
+        // instead, an empty wake-up): at most two waits per notify. Traced, every notifier's
+        // `FUTEX_WAKE` is late by the tracer's round trip (the supervisor, with two inputs
+        // per scan, made 621 waits for 600 notifies in one run).
         assert!(
-            waits <= inputs * WINDOW + SLACK,
+            waits <= 2 * inputs * WINDOW + SLACK,
             "{id}: {waits} futex waits for {WINDOW} scans ({inputs} wake-ups per scan)"
         );
         assert!(
@@ -261,6 +278,6 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
     }
     drop((out, base, ctx));
     let _ = std::fs::remove_file(&record);
-    domain.remove_all();
+    drop(cleanup);
     assert!(domain.shm_files().is_empty());
 }
