@@ -2,7 +2,7 @@
 # The bench matrix of the README's results table: every case with 3 interleaved rounds, one
 # after another, each case's output (stderr lines and the JSON last line) in DIR/<case>.txt.
 # Run from the repository root: shared/bench/results/matrix.sh DIR
-# (used for 2026-12-13-session3/ to 2026-12-21-session8/; table.py DIR prints the table).
+# (used for 2026-12-13-session3/ to 2026-12-21-session9/; table.py DIR prints the table).
 set -euo pipefail
 out="${1:?usage: shared/bench/results/matrix.sh DIR}"
 mkdir -p "$out"
