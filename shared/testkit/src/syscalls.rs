@@ -37,12 +37,14 @@ pub struct Syscall {
     pub args: [u64; 3],
 }
 
-/// Names of the system calls a data path could make, for messages (`libc::SYS_*`).
+/// Names of the system calls a data path could make, for messages (`libc::SYS_*`; the
+/// legacy calls that newer architectures lack only where they exist).
 const NAMES: &[(i64, &str)] = &[
     (libc::SYS_read, "read"),
     (libc::SYS_write, "write"),
     (libc::SYS_openat, "openat"),
     (libc::SYS_close, "close"),
+    #[cfg(target_arch = "x86_64")]
     (libc::SYS_poll, "poll"),
     (libc::SYS_ppoll, "ppoll"),
     (libc::SYS_mmap, "mmap"),
@@ -63,6 +65,7 @@ const NAMES: &[(i64, &str)] = &[
     (libc::SYS_recvfrom, "recvfrom"),
     (libc::SYS_sendmsg, "sendmsg"),
     (libc::SYS_recvmsg, "recvmsg"),
+    #[cfg(target_arch = "x86_64")]
     (libc::SYS_epoll_wait, "epoll_wait"),
     (libc::SYS_epoll_pwait, "epoll_pwait"),
     (libc::SYS_futex, "futex"),
@@ -74,6 +77,7 @@ const NAMES: &[(i64, &str)] = &[
     (libc::SYS_ftruncate, "ftruncate"),
     (libc::SYS_fcntl, "fcntl"),
     (libc::SYS_flock, "flock"),
+    #[cfg(target_arch = "x86_64")]
     (libc::SYS_unlink, "unlink"),
     (libc::SYS_getdents64, "getdents64"),
 ];
