@@ -94,8 +94,10 @@ fn summary(calls: &[&Syscall]) -> BTreeMap<String, usize> {
 #[test]
 fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
     // Installed before any thread of the test starts: they are all traced.
-    let tracer = SyscallTracer::install(1 << 18)
-        .expect("seccomp user notification (Linux 5.5+) for the system call tracer");
+    let tracer = SyscallTracer::install(1 << 18).expect(
+        "the system call tracer needs seccomp user notification (Linux 5.5+); a container \
+             runtime's seccomp profile can forbid installing a filter",
+    );
     let me = gettid();
     let domain = Domain::with_prefix(&format!("lodestar_sys_{}_", std::process::id()));
     let cleanup = Cleanup(domain.clone());
