@@ -4,8 +4,9 @@
 //! its own with its own node in one private domain (in the graph each is a process of its
 //! own; the code is the same): the bench graph's `lodestar-landmarks`, `lodestar-orientation`,
 //! `lodestar-controller`, `lodestar-motor-bridge` (recording the hop stamps, as in `lodestar
-//! bench`) and `lodestar-supervisor`, fed by this thread as the bench scan source is (its
-//! paced loop: the periodic timer's `read`, then `send_copy` of the sweep). A seccomp tracer
+//! bench`) and `lodestar-supervisor`, fed by this thread with the bench scan source's own
+//! per-sample step (`lodestar_scan::bench::Source::step`: the periodic timer's `read`, then
+//! `send_copy` of the sweep; `lodestar-scan` in `mode = "bench"` loops on it). A seccomp tracer
 //! ([`lodestar_testkit::SyscallTracer`]) writes down every system call of these threads over
 //! a window of steady-state scans, and the test asserts what each thread may call per scan:
 //! - a consumer stage: `futex` only — waits (its loop blocking on its wake word, at most two
@@ -14,9 +15,9 @@
 //! - the source: its timer's `read` once per scan and the landmarks' wake;
 //! - the supervisor (beside the data path, not on it) is reported, and held to `futex` too.
 
-use lodestar_msgs::{NodeRole, Scan, VelocityCommand};
+use lodestar_msgs::VelocityCommand;
 use lodestar_node::port::Bell;
-use lodestar_node::{Ctx, Domain, Inbox, NodeEnv, Outbox, Shutdown, Stamp, sys, topics};
+use lodestar_node::{Ctx, Domain, Inbox, NodeEnv, ServiceConfig, Shutdown, topics};
 use lodestar_testkit::{Syscall, SyscallTracer, gettid};
 use std::collections::BTreeMap;
 use std::sync::mpsc;
@@ -45,7 +46,7 @@ fn env(domain: &Domain, id: &str, params: serde_json::Value) -> NodeEnv {
 }
 
 /// Starts `run` as service `id` (stopped by the bell `test/stop/<id>`).
-fn stage<C: lodestar_node::ServiceConfig + Send + 'static>(
+fn stage<C: ServiceConfig + Send + 'static>(
     domain: &Domain,
     id: &'static str,
     params: serde_json::Value,
@@ -138,21 +139,25 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
             lodestar_supervisor::run,
         ),
     ];
-    // This thread is the bench source (and reads what the motor bridge passes on to the base).
-    let ctx = Ctx::new(env(&domain, "scan", serde_json::json!({}))).unwrap();
-    let mut out: Outbox<Scan> = ctx
-        .publish(&lodestar_msgs::topics::SCAN, NodeRole::Scan)
-        .unwrap();
+    // This thread is the bench source, configured as the bench graph configures
+    // `lodestar-scan` (and reads what the motor bridge passes on to the base).
+    let scan_env = env(
+        &domain,
+        "scan",
+        serde_json::json!({"mode": "bench", "rate_hz": RATE_HZ, "beams": 1024,
+            "record_capacity": 2000, "landmark_diameter_m": diameter}),
+    );
+    let bench = lodestar_scan::Config::from_env(&scan_env)
+        .unwrap()
+        .bench
+        .expect("mode = \"bench\"");
+    let ctx = Ctx::new(scan_env).unwrap();
+    let mut source = lodestar_scan::bench::Source::open(&ctx, &bench).unwrap();
     let base: Inbox<VelocityCommand> = ctx.subscribe(&topics::BASE_COMMAND).unwrap();
-    let template = lodestar_bench::work::bench_scan(1024);
-    let period = sys::Periodic::period_ns(RATE_HZ).unwrap();
-    let mut timer =
-        sys::Periodic::start(lodestar_msgs::monotonic_now_ns() + period, period).unwrap();
+    source.start(bench.rate_hz).unwrap();
     let mut delivered = 0u64;
-    let mut tick = |timer: &mut sys::Periodic, delivered: &mut u64| {
-        assert!(timer.wait().unwrap(), "no signal here");
-        let now = lodestar_msgs::monotonic_now_ns();
-        out.send_copy(Stamp::Source(now), now, &template).unwrap();
+    let tick = |source: &mut lodestar_scan::bench::Source, delivered: &mut u64| {
+        assert!(source.step().unwrap(), "no signal here");
         while base.receive().unwrap().is_some() {
             *delivered += 1;
         }
@@ -160,7 +165,7 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
     // Warm-up: every stage has planned, loaned and rung once, the commands flow.
     let mut sent = 0;
     while delivered < WARM_UP {
-        tick(&mut timer, &mut delivered);
+        tick(&mut source, &mut delivered);
         sent += 1;
         assert!(
             sent < 20 * WARM_UP,
@@ -170,7 +175,7 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
     let before = delivered;
     let ((), calls) = tracer.record(|| {
         for _ in 0..WINDOW {
-            tick(&mut timer, &mut delivered);
+            tick(&mut source, &mut delivered);
         }
     });
     let passed = delivered - before;
@@ -278,7 +283,7 @@ fn issue_6_data_path_calls_nothing_but_its_wake_ups() {
     for s in stages {
         s.thread.join().unwrap();
     }
-    drop((out, base, ctx));
+    drop((source, base, ctx));
     let _ = std::fs::remove_file(&record);
     drop(cleanup);
     assert!(domain.shm_files().is_empty());

@@ -72,12 +72,70 @@ pub fn synthetic_scan(beams: usize, landmark: [f64; 2], diameter_m: f64) -> Box<
     scan
 }
 
+/// The bench source's sending end and per-sample work: the sweep, its outbox, the pacing
+/// timer (none at saturation) and the sent stamps (preallocated). [`run`] drives it; the data
+/// path's system call test (`launch/tests/syscall_free.rs`) runs the same [`Source::step`].
+pub struct Source {
+    out: Outbox<Scan>,
+    template: Box<Scan>,
+    timer: Option<sys::Periodic>,
+    sent: Vec<u64>,
+    count: u64,
+}
+
+impl Source {
+    /// Opens the scan topic and prepares the sweep; nothing is sent before [`Source::start`].
+    pub fn open(ctx: &Ctx, cfg: &BenchSource) -> Result<Self, NodeError> {
+        Ok(Self {
+            out: ctx.publish(&topics::SCAN, NodeRole::Scan)?,
+            template: synthetic_scan(cfg.beams, cfg.landmark, cfg.diameter_m),
+            timer: None,
+            sent: Vec::with_capacity(cfg.record_capacity),
+            count: 0,
+        })
+    }
+
+    /// Starts pacing at `rate_hz` from one period from now: ticks at `start + i / rate`,
+    /// re-armed by the kernel when they fire, so that nothing is armed between a publish and
+    /// the next wait (see `sys::Periodic`); none at saturation (`rate_hz = 0`).
+    pub fn start(&mut self, rate_hz: f64) -> Result<(), NodeError> {
+        self.timer = match sys::Periodic::period_ns(rate_hz) {
+            Some(p) => Some(
+                sys::Periodic::start(lodestar_msgs::monotonic_now_ns() + p, p)
+                    .map_err(|e| NodeError::setup("pacing timer", e))?,
+            ),
+            None => None,
+        };
+        Ok(())
+    }
+
+    /// Waits for the next tick, then stamps and sends the sweep and keeps its stamp. `false`:
+    /// a signal cut the wait short and nothing was sent.
+    pub fn step(&mut self) -> Result<bool, NodeError> {
+        if let Some(t) = &mut self.timer {
+            let ticked = t
+                .wait()
+                .map_err(|e| NodeError::Wait(format!("pacing timer: {e}")))?;
+            if !ticked {
+                return Ok(false);
+            }
+        }
+        let now = lodestar_msgs::monotonic_now_ns();
+        // The sweep is written whole: copied into the loan in one pass (no zero-fill first).
+        self.out
+            .send_copy(Stamp::Source(now), now, &self.template)?;
+        if self.sent.len() < self.sent.capacity() {
+            self.sent.push(now);
+        }
+        self.count += 1;
+        Ok(true)
+    }
+}
+
 /// Publishes the synthetic sweep at the configured rate, from the launcher's start signal (every
 /// process ready, so that the plan reaches the controller) until SIGINT/SIGTERM.
 pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
-    let mut out: Outbox<Scan> = ctx.publish(&topics::SCAN, NodeRole::Scan)?;
-    let template = synthetic_scan(cfg.beams, cfg.landmark, cfg.diameter_m);
-    let mut sent: Vec<u64> = Vec::with_capacity(cfg.record_capacity);
+    let mut source = Source::open(&ctx, &cfg)?;
     let go = Doorbell::open(&ctx.node, node_topics::LAUNCH_START)?;
     let ws = ctx.waitset()?;
     let g_go = ws
@@ -95,47 +153,24 @@ pub fn run(ctx: Ctx, cfg: BenchSource) -> Result<LoopExit, NodeError> {
     if waited != LoopExit::Stopped {
         return Ok(waited);
     }
-    // Ticks at `start + i / rate`, re-armed by the kernel when they fire, so that nothing is
-    // armed between a publish and the next wait (see `sys::Periodic`); none at saturation.
-    let mut timer = match sys::Periodic::period_ns(cfg.rate_hz) {
-        Some(p) => Some(
-            sys::Periodic::start(lodestar_msgs::monotonic_now_ns() + p, p)
-                .map_err(|e| NodeError::setup("pacing timer", e))?,
-        ),
-        None => None,
-    };
-    let mut i: u64 = 0;
+    source.start(cfg.rate_hz)?;
     let exit = loop {
         // SIGINT/SIGTERM (lodestar's handler, installed by the wait above): a flag, read once
-        // per sample; a signal also cuts the pacing wait short.
+        // per sample; a signal also cuts the pacing wait short (checked here next).
         match sys::termination_signal() {
             None => {}
             Some(sys::SIGINT) => break LoopExit::Interrupt,
             Some(_) => break LoopExit::Terminate,
         }
-        if let Some(t) = &mut timer {
-            let ticked = t
-                .wait()
-                .map_err(|e| NodeError::Wait(format!("pacing timer: {e}")))?;
-            if !ticked {
-                continue; // a signal: checked above
-            }
-        }
-        let now = lodestar_msgs::monotonic_now_ns();
-        // The sweep is written whole: copied into the loan in one pass (no zero-fill first).
-        out.send_copy(Stamp::Source(now), now, &template)?;
-        if sent.len() < sent.capacity() {
-            sent.push(now);
-        }
-        i += 1;
+        source.step()?;
     };
     if let Some(p) = &cfg.record_path {
-        let json = serde_json::json!({"rate_hz": cfg.rate_hz, "beams": template.beam_count,
-            "sent": i, "source_stamps_ns": sent});
+        let json = serde_json::json!({"rate_hz": cfg.rate_hz, "beams": source.template.beam_count,
+            "sent": source.count, "source_stamps_ns": source.sent});
         std::fs::write(p, json.to_string())
             .map_err(|e| NodeError::Env(format!("cannot write {p}: {e}")))?;
     }
-    tracing::info!(sent = i, "bench source stopped");
+    tracing::info!(sent = source.count, "bench source stopped");
     Ok(exit)
 }
 

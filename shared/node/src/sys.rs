@@ -259,6 +259,13 @@ fn is_normal_policy(policy: u32) -> bool {
         .any(|&p| policy == p as u32)
 }
 
+/// Whether `policy` is one of the real-time policies.
+fn is_realtime_policy(policy: u32) -> bool {
+    [libc::SCHED_FIFO, libc::SCHED_RR]
+        .iter()
+        .any(|&p| policy == p as u32)
+}
+
 /// Process (thread) `pid`'s scheduling attributes (`sched_getattr(2)`).
 fn sched_attr_of(pid: u32) -> std::io::Result<SchedAttr> {
     let tid = libc::pid_t::try_from(pid)
@@ -299,9 +306,7 @@ pub struct SchedParams {
 pub fn sched_params_of(pid: u32) -> std::io::Result<SchedParams> {
     let attr = sched_attr_of(pid)?;
     let normal = is_normal_policy(attr.sched_policy);
-    let realtime = [libc::SCHED_FIFO, libc::SCHED_RR]
-        .iter()
-        .any(|&p| attr.sched_policy == p as u32);
+    let realtime = is_realtime_policy(attr.sched_policy);
     let us = u32::try_from(attr.sched_runtime / 1000).unwrap_or(u32::MAX);
     Ok(SchedParams {
         rt_priority: realtime.then(|| i32::try_from(attr.sched_priority).unwrap_or(i32::MAX)),
@@ -341,25 +346,9 @@ pub fn probe_fifo(priority: i32) -> std::io::Result<()> {
 }
 
 /// The real-time priority of process (thread) `pid`: `Some(priority)` under `SCHED_FIFO` or
-/// `SCHED_RR`, `None` under the normal policies.
+/// `SCHED_RR`, `None` under the normal policies ([`SchedParams::rt_priority`]).
 pub fn rt_priority_of(pid: u32) -> std::io::Result<Option<i32>> {
-    let pid = libc::pid_t::try_from(pid)
-        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
-    // SAFETY: plain integer argument.
-    let policy = unsafe { libc::sched_getscheduler(pid) };
-    if policy < 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    if policy != libc::SCHED_FIFO && policy != libc::SCHED_RR {
-        return Ok(None);
-    }
-    let mut param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: `param` is a live, writable sched_param.
-    let rc = unsafe { libc::sched_getparam(pid, &mut param) };
-    if rc != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    Ok(Some(param.sched_priority))
+    Ok(sched_params_of(pid)?.rt_priority)
 }
 
 /// A periodic `CLOCK_MONOTONIC` timer (a `timerfd`) for paced sources: ticks at `first_ns`,
@@ -791,15 +780,23 @@ mod tests {
     fn fifo_is_set_on_another_process_or_refused_without_the_privilege() {
         let mut child = Command::new("sleep").arg("30").spawn().unwrap();
         assert_eq!(rt_priority_of(child.id()).unwrap(), None);
-        match set_fifo(child.id(), 7) {
+        let fifo = set_fifo(child.id(), 7);
+        match &fifo {
             Ok(()) => assert_eq!(rt_priority_of(child.id()).unwrap(), Some(7)),
             Err(e) => {
                 assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");
                 assert_eq!(rt_priority_of(child.id()).unwrap(), None);
             }
         }
+        // SAFETY: plain integer argument.
+        let policy = unsafe { libc::sched_getscheduler(child.id() as libc::pid_t) };
+        assert_eq!(
+            policy == libc::SCHED_FIFO,
+            fifo.is_ok(),
+            "the kernel's own reading"
+        );
         let params = sched_params_of(child.id()).unwrap();
-        assert_eq!(params.rt_priority, rt_priority_of(child.id()).unwrap());
+        assert_eq!(params.rt_priority, fifo.is_ok().then_some(7));
         if params.rt_priority.is_some() {
             assert_eq!(
                 (params.slice_us, params.nice),

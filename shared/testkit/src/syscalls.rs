@@ -22,6 +22,7 @@
 //! - A call that a thread entered just before a window opened may be answered, and written
 //!   down, just after: a window's edges are exact to one call per traced thread.
 
+use std::cell::Cell;
 use std::io;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, AtomicUsize, Ordering};
@@ -127,13 +128,17 @@ struct Log {
 impl Log {
     const WORDS: usize = 4;
 
+    /// The words of record `i`, if the log has room for it.
+    fn record(&self, i: usize) -> Option<&[AtomicU64]> {
+        self.words.get(i * Self::WORDS..(i + 1) * Self::WORDS)
+    }
+
     fn push(&self, tid: u32, nr: i32, args: &[u64; 6]) {
         let i = self.len.load(Ordering::Relaxed);
-        if (i + 1) * Self::WORDS > self.words.len() {
+        let Some(w) = self.record(i) else {
             self.dropped.fetch_add(1, Ordering::Relaxed);
             return;
-        }
-        let w = &self.words[i * Self::WORDS..(i + 1) * Self::WORDS];
+        };
         w[0].store(
             u64::from(tid) << 32 | u64::from(nr as u32),
             Ordering::Relaxed,
@@ -146,8 +151,8 @@ impl Log {
 
     fn read(&self, from: usize, to: usize) -> Vec<Syscall> {
         (from..to)
-            .map(|i| {
-                let w = &self.words[i * Self::WORDS..(i + 1) * Self::WORDS];
+            .filter_map(|i| self.record(i))
+            .map(|w| {
                 let head = w[0].load(Ordering::Relaxed);
                 Syscall {
                     tid: (head >> 32) as u32,
@@ -163,7 +168,8 @@ impl Log {
 /// afterwards (see the module docs).
 pub struct SyscallTracer {
     log: Arc<Log>,
-    window_start: AtomicUsize,
+    /// Where the open window starts in the log.
+    window_start: Cell<usize>,
 }
 
 impl std::fmt::Debug for SyscallTracer {
@@ -201,7 +207,7 @@ impl SyscallTracer {
                 fd.store(listener, Ordering::Release);
                 Ok(Self {
                     log,
-                    window_start: AtomicUsize::new(0),
+                    window_start: Cell::new(0),
                 })
             }
             Err(e) => {
@@ -214,8 +220,7 @@ impl SyscallTracer {
     /// Opens a window: the calls from now on are written down (see the module docs for its
     /// edges).
     pub fn start(&self) {
-        self.window_start
-            .store(self.log.len.load(Ordering::Acquire), Ordering::Relaxed);
+        self.window_start.set(self.log.len.load(Ordering::Acquire));
         self.log.recording.store(true, Ordering::SeqCst);
     }
 
@@ -223,7 +228,7 @@ impl SyscallTracer {
     pub fn stop(&self) -> Vec<Syscall> {
         self.log.recording.store(false, Ordering::SeqCst);
         let to = self.log.len.load(Ordering::Acquire);
-        self.log.read(self.window_start.load(Ordering::Relaxed), to)
+        self.log.read(self.window_start.get(), to)
     }
 
     /// Runs `f` in a window and returns its result with the window's calls (of every traced
@@ -286,6 +291,9 @@ fn install_filter() -> io::Result<i32> {
 /// lock.
 #[allow(unsafe_code)]
 fn supervise(fd: &AtomicI32, log: &Log) {
+    // A spin, not a blocking wait, for the few µs until the filter exists: any wake-up call
+    // the installing thread made once its filter is in place would itself be held for this
+    // thread's answer.
     let fd = loop {
         match fd.load(Ordering::Acquire) {
             -1 => std::thread::yield_now(),
