@@ -25,8 +25,8 @@
 //!   the wait.
 
 use lodestar_algo::control::{
-    ExecutorConfig, ExecutorState, Gains, Observation, Primitive, References, Status,
-    step as exec_step,
+    ExecutorConfig, ExecutorState, Gains, Observation, Primitive, PrimitiveKind as ExecKind,
+    References, Status, step as exec_step,
 };
 use lodestar_algo::geometry::{Pose, Reduced, reduced_to_world};
 use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates, estimated_pose};
@@ -207,6 +207,43 @@ impl State {
     }
 }
 
+/// Logs each primitive that ended in the last step (from index `before` on): how long it took
+/// past its τ, whether it converged within the executor's tolerances or was switched at the end
+/// of its settle window, and its final tracking errors as magnitudes (sign-free in every frame):
+/// a line's position error `|(e_x, e_y)|` and heading error `|e_θ|`, a rotation's range error
+/// `|e_ρ|` and bearing error `|e_ϕ|`. Once per primitive, never in the per-sample steady state.
+fn log_finished(ex: &ExecutorState, before: usize, cfg: &ExecutorConfig) {
+    let refs = ex.references().as_slice();
+    for (i, s) in ex.stats().iter().enumerate().take(ex.index()).skip(before) {
+        let tau_s = refs.get(i).map_or(0.0, |r| r.tau_s);
+        let e = &s.final_errors;
+        // A line tracks the landmark's position and the heading; a rotation its bearing and
+        // range.
+        let (kind, distance_m, angle_rad) = match s.kind {
+            ExecKind::Line => ("line", e.x_m.hypot(e.y_m), e.theta_rad),
+            ExecKind::Rotation => ("rotation", e.rho_m, e.phi_rad),
+        };
+        tracing::info!(
+            primitive = i,
+            kind,
+            tau_s,
+            after_tau_s = s.duration_s - tau_s,
+            converged = !s.timed_out,
+            distance_error_mm = distance_m.abs() * 1e3,
+            angle_error_deg = angle_rad.abs().to_degrees(),
+            "primitive ended ({}; tolerances {:.1} mm, {:.2}°, settle window {:.2} s)",
+            if s.timed_out {
+                "not converged: switched at the end of its settle window"
+            } else {
+                "converged"
+            },
+            cfg.tolerances.position_m * 1e3,
+            cfg.tolerances.angle_rad.to_degrees(),
+            cfg.settle_s,
+        );
+    }
+}
+
 /// The command for one estimate and the reading it carries; `None` = wait for the plan.
 pub fn step(
     state: &mut State,
@@ -230,7 +267,9 @@ pub fn step(
         t_s,
         valid: detected,
     };
+    let before = ex.index();
     let cmd = exec_step(ex, &o, &cfg.exec);
+    log_finished(ex, before, &cfg.exec);
     c.v_m_s = cmd.v_m_s;
     c.omega_rad_s = cmd.omega_rad_s;
     c.v_left_m_s = cmd.wheel_left_m_s;
