@@ -184,6 +184,9 @@ pub struct Machine {
     pub stamp_ns: u64,
     /// Load averages at the report.
     pub loadavg: [f64; 3],
+    /// The folder of the running binaries (e.g. `…/target/release`, or `…/target/pgo/release`
+    /// for the profile-guided build of `launch/pgo`); empty if unknown.
+    pub binaries: String,
 }
 
 impl Machine {
@@ -200,12 +203,17 @@ impl Machine {
                 .unwrap_or_default(),
             stamp_ns: lodestar_msgs::monotonic_now_ns(),
             loadavg: loadavg(),
+            binaries: std::env::current_exe()
+                .ok()
+                .and_then(|p| p.parent().map(|d| d.display().to_string()))
+                .unwrap_or_default(),
         }
     }
 }
 
 impl std::fmt::Display for Machine {
-    /// One line: `AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41`.
+    /// One line: `AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41`, then the
+    /// binaries' folder if known (`, binaries …/target/release`).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let model = if self.cpu_model.is_empty() {
             "unknown CPU"
@@ -224,7 +232,11 @@ impl std::fmt::Display for Machine {
             },
             self.kernel,
             self.loadavg[0]
-        )
+        )?;
+        if !self.binaries.is_empty() {
+            write!(f, ", binaries {}", self.binaries)?;
+        }
+        Ok(())
     }
 }
 
@@ -286,10 +298,20 @@ mod tests {
             kernel: "6.18.44".into(),
             stamp_ns: 0,
             loadavg: [0.41, 0.0, 0.0],
+            binaries: String::new(),
         };
         assert_eq!(
             m.to_string(),
             "AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41"
+        );
+        let m = Machine {
+            binaries: "/src/lodestar/target/pgo/release".into(),
+            ..m
+        };
+        assert_eq!(
+            m.to_string(),
+            "AMD EPYC, 2 CPUs, virtualized, Linux 6.18.44, load 0.41, \
+             binaries /src/lodestar/target/pgo/release"
         );
     }
 
