@@ -25,8 +25,8 @@
 //!   the wait.
 
 use lodestar_algo::control::{
-    ExecutorConfig, ExecutorState, Gains, Observation, Primitive, PrimitiveKind as ExecKind,
-    References, Status, step as exec_step,
+    ExecutorConfig, ExecutorState, Gains, Mode as ExecMode, Observation, Primitive,
+    PrimitiveKind as ExecKind, References, Status, step as exec_step,
 };
 use lodestar_algo::geometry::{Pose, Reduced, reduced_to_world};
 use lodestar_algo::mission::{FeedforwardKind, MissionConfig, Rates, estimated_pose};
@@ -228,11 +228,13 @@ fn log_finished(ex: &ExecutorState, before: usize, cfg: &ExecutorConfig) {
             kind,
             tau_s,
             after_tau_s = s.duration_s - tau_s,
-            converged = !s.timed_out,
+            converged = cfg.mode == ExecMode::ClosedLoop && !s.timed_out,
             distance_error_mm = distance_m.abs() * 1e3,
             angle_error_deg = angle_rad.abs().to_degrees(),
             "primitive ended ({}; tolerances {:.1} mm, {:.2}°, settle window {:.2} s)",
-            if s.timed_out {
+            if cfg.mode == ExecMode::OpenLoop {
+                "open loop: switched at its τ"
+            } else if s.timed_out {
                 "not converged: switched at the end of its settle window"
             } else {
                 "converged"
@@ -484,6 +486,65 @@ mod tests {
         s.aborted = true;
         let c = step(&mut s, &cfg, &h, 0.6).unwrap();
         assert_eq!((c.v_m_s, c.mode), (0.0, u8::from(CommandMode::Aborted)));
+    }
+
+    /// The formatted log lines written while a test runs (a `tracing_subscriber` writer).
+    #[derive(Clone, Default)]
+    struct Lines(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Lines {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// A primitive's end is logged once, with the verdict: here the reading never changes (the
+    /// robot does not move), so the line cannot converge and is switched at the end of its
+    /// settle window.
+    #[test]
+    fn the_end_of_each_primitive_is_logged_once() {
+        let env = NodeEnv::standalone("controller");
+        let cfg = Config::from_env(&env).unwrap();
+        let mut s = State::default();
+        let mut obs = LandmarkObservation::ZEROED;
+        obs.status = LandmarkStatus::Detected.into();
+        obs.x_m = 2.0;
+        obs.y_m = 1.0;
+        let mut h = HeadingEstimate::ZEROED;
+        h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
+        h.set_landmark(&obs);
+        s.start_plan(references(&translate_plan(1.0), &cfg.exec).unwrap(), 1, 0);
+        let lines = Lines::default();
+        let w = lines.clone();
+        let sub = tracing_subscriber::fmt()
+            .with_writer(move || w.clone())
+            .with_ansi(false)
+            .finish();
+        let mut done = 0;
+        tracing::subscriber::with_default(sub, || {
+            for k in 0..300 {
+                let c = step(&mut s, &cfg, &h, f64::from(k) * 0.1).unwrap();
+                done += usize::from(c.mode == u8::from(CommandMode::Stopped));
+            }
+        });
+        assert!(done > 0, "the plan ended");
+        let text = String::from_utf8(lines.0.lock().unwrap().clone()).unwrap();
+        let ended: Vec<&str> = text
+            .lines()
+            .filter(|l| l.contains("primitive ended"))
+            .collect();
+        assert_eq!(ended.len(), 1, "{text}");
+        assert!(
+            ended[0].contains("not converged")
+                && ended[0].contains("converged=false")
+                && ended[0].contains("kind=\"line\"")
+                && ended[0].contains("primitive=0"),
+            "{text}"
+        );
     }
 
     /// With replanning on, the end of a plan is a verdict request (zero, `Stale`, index =
