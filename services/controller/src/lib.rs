@@ -463,11 +463,8 @@ mod tests {
         plan
     }
 
-    #[test]
-    fn waits_for_the_plan_then_tracks() {
-        let env = NodeEnv::standalone("controller");
-        let cfg = Config::from_env(&env).unwrap();
-        let mut s = State::default();
+    /// θ̂ = π/2 with the landmark detected at (2, 1) (the plans' landmark, seen from the start).
+    fn heading_at_start() -> HeadingEstimate {
         let mut obs = LandmarkObservation::ZEROED;
         obs.status = LandmarkStatus::Detected.into();
         obs.x_m = 2.0;
@@ -475,6 +472,15 @@ mod tests {
         let mut h = HeadingEstimate::ZEROED;
         h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
         h.set_landmark(&obs);
+        h
+    }
+
+    #[test]
+    fn waits_for_the_plan_then_tracks() {
+        let env = NodeEnv::standalone("controller");
+        let cfg = Config::from_env(&env).unwrap();
+        let mut s = State::default();
+        let h = heading_at_start();
         assert!(step(&mut s, &cfg, &h, 0.0).is_none(), "waits for the plan");
         let plan = translate_plan(1.0);
         s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
@@ -510,13 +516,7 @@ mod tests {
         let env = NodeEnv::standalone("controller");
         let cfg = Config::from_env(&env).unwrap();
         let mut s = State::default();
-        let mut obs = LandmarkObservation::ZEROED;
-        obs.status = LandmarkStatus::Detected.into();
-        obs.x_m = 2.0;
-        obs.y_m = 1.0;
-        let mut h = HeadingEstimate::ZEROED;
-        h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
-        h.set_landmark(&obs);
+        let h = heading_at_start();
         s.start_plan(references(&translate_plan(1.0), &cfg.exec).unwrap(), 1, 0);
         let lines = Lines::default();
         let w = lines.clone();
@@ -556,13 +556,7 @@ mod tests {
         let cfg = Config::from_env(&env).unwrap();
         assert!(cfg.replan);
         let mut s = State::default();
-        let mut obs = LandmarkObservation::ZEROED;
-        obs.status = LandmarkStatus::Detected.into();
-        obs.x_m = 2.0;
-        obs.y_m = 1.0;
-        let mut h = HeadingEstimate::ZEROED;
-        h.set_theta(std::f64::consts::FRAC_PI_2, 0.0);
-        h.set_landmark(&obs);
+        let mut h = heading_at_start();
         h.header.source_stamp_ns = 42;
         let plan = translate_plan(0.001);
         s.start_plan(references(&plan, &cfg.exec).unwrap(), 1, 0);
@@ -573,7 +567,13 @@ mod tests {
         assert_eq!((c.primitive_index, c.v_m_s), (1, 0.0));
         assert_eq!(s.awaiting, Some(42));
         // The corrective plan from the pose the reading and θ̂ give (here the start).
-        let refs = corrective_references(&plan, obs.reduced(), h.theta_rad(), &cfg.exec).unwrap();
+        let refs = corrective_references(
+            &plan,
+            reduced_from_body(h.landmark_x_m, h.landmark_y_m),
+            h.theta_rad(),
+            &cfg.exec,
+        )
+        .unwrap();
         let start = refs.start;
         assert!(
             start.x_m.abs() < 1e-12 && start.y_m.abs() < 1e-12,
