@@ -851,12 +851,11 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
             && m["kernel"].as_str().is_some_and(|k| !k.is_empty()),
         "{m}"
     );
-    // The folder of the binaries that ran: the lodestar under test's own.
-    let lodestar = bin_dir().join("lodestar");
-    let dir = lodestar.canonicalize().unwrap_or(lodestar);
+    // The folder of the binaries that ran: the lodestar under test's own (both resolved from
+    // the running executables, so both canonical).
     assert_eq!(
         m["binaries"].as_str().map(std::path::PathBuf::from),
-        dir.parent().map(std::path::Path::to_path_buf),
+        Some(bin_dir()),
         "{m}"
     );
     assert!(

@@ -223,22 +223,23 @@ fn log_finished(ex: &ExecutorState, before: usize, cfg: &ExecutorConfig) {
             ExecKind::Line => ("line", e.x_m.hypot(e.y_m), e.theta_rad),
             ExecKind::Rotation => ("rotation", e.rho_m, e.phi_rad),
         };
+        let (converged, verdict) = match (cfg.mode, s.timed_out) {
+            (ExecMode::OpenLoop, _) => (false, "open loop: switched at its τ"),
+            (ExecMode::ClosedLoop, true) => (
+                false,
+                "not converged: switched at the end of its settle window",
+            ),
+            (ExecMode::ClosedLoop, false) => (true, "converged"),
+        };
         tracing::info!(
             primitive = i,
             kind,
             tau_s,
             after_tau_s = s.duration_s - tau_s,
-            converged = cfg.mode == ExecMode::ClosedLoop && !s.timed_out,
+            converged,
             distance_error_mm = distance_m.abs() * 1e3,
             angle_error_deg = angle_rad.abs().to_degrees(),
-            "primitive ended ({}; tolerances {:.1} mm, {:.2}°, settle window {:.2} s)",
-            if cfg.mode == ExecMode::OpenLoop {
-                "open loop: switched at its τ"
-            } else if s.timed_out {
-                "not converged: switched at the end of its settle window"
-            } else {
-                "converged"
-            },
+            "primitive ended ({verdict}; tolerances {:.1} mm, {:.2}°, settle window {:.2} s)",
             cfg.tolerances.position_m * 1e3,
             cfg.tolerances.angle_rad.to_degrees(),
             cfg.settle_s,
