@@ -23,6 +23,9 @@ fn benches(c: &mut Criterion) {
         let mut scan = bench_scan(beams);
         let mut lm = LandmarksWork::new().unwrap();
         let mut obs = LandmarkObservation::ZEROED;
+        // One scan before the timed runs, so that the check below holds when a filter skips
+        // this size's measurement.
+        lm.on_scan(&scan, &mut obs);
         let mut seq = 0u64;
         g.bench_with_input(BenchmarkId::from_parameter(beams), &beams, |b, _| {
             b.iter(|| {
