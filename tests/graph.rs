@@ -837,6 +837,26 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
         // largest hop's.
         let largest = hops.iter().filter_map(|h| h["p50"].as_u64()).max().unwrap();
         assert!(p50.unwrap() >= largest, "{t}: e2e p50 below a hop's");
+        // Every stage stamped its work, so every hop and the whole path split into wake-ups
+        // and work: each part is measured, and neither part's median exceeds the whole's by
+        // more than the histograms' rounding (each part is at most the whole, sample by
+        // sample).
+        let part = |v: &serde_json::Value, k: &str| v[k]["p50"].as_u64();
+        let within = |a: u64, b: u64| a <= b + b / 100 + 1;
+        for h in hops {
+            let (whole, wake, work) = (h["p50"].as_u64(), part(h, "wakeup_ns"), part(h, "work_ns"));
+            assert!(
+                matches!((whole, wake, work), (Some(a), Some(w), Some(k)) if w > 0 && k > 0 && within(w, a) && within(k, a)),
+                "{t}: hop split {h}"
+            );
+        }
+        let (wake, work) = (part(r, "wakeup_ns"), part(r, "work_ns"));
+        assert!(
+            matches!((wake, work), (Some(w), Some(k)) if w > 0 && k > 0 && within(w, p50.unwrap()) && within(k, p50.unwrap())),
+            "{t}: e2e split {} {}",
+            r["wakeup_ns"],
+            r["work_ns"]
+        );
     }
     assert!(
         v["floor_one_way_ns"]["p50"].as_u64().is_some_and(|f| f > 0),
@@ -861,6 +881,11 @@ fn bench_measures_the_graph_the_uds_chain_and_the_floor() {
     assert!(
         stdout.lines().any(|l| l.starts_with("machine: ")),
         "no machine line:\n{stdout}"
+    );
+    // The table shows the split too.
+    assert!(
+        stdout.lines().any(|l| l.starts_with("  wake-ups")) && stdout.contains("(wake-up p50 "),
+        "no split in the table:\n{stdout}"
     );
     let svg = std::fs::read_to_string(out.join("bench.svg")).expect("bench.svg written");
     assert!(svg.contains("<svg"), "not an SVG");

@@ -113,7 +113,11 @@ fn issue_6_data_path_allocates_only_iceoryx2_loans() {
         // motor bridge
         while let Some(c) = cmd_s.receive().unwrap() {
             let _ = lodestar_motor_bridge::step(&bridge, &c);
-            recorder.record(&c, lodestar_msgs::monotonic_now_ns());
+            recorder.record(
+                &c,
+                lodestar_msgs::monotonic_now_ns(),
+                lodestar_node::waitloop::woke_ns(),
+            );
             delivered += 1;
         }
     };

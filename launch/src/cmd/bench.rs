@@ -17,6 +17,15 @@
 //!   The first 20 commands of every launch (and everything before the plan) are warm-up; the
 //!   commands whose scan was published within the round's measured time after the warm-up
 //!   are measured (the rest of the launch, up to the stop, is not).
+//! - **Wake-up and work.** Each derived hop also carries its publisher's work
+//!   (`lodestar_msgs::Hop::work_ns`: from its wait loop's wake-up to the publish), and the
+//!   bridge keeps its own (wake-up → receipt) per command (`work_ns` in its recording). A hop
+//!   then splits, sample by sample, into its **wake-up** (publish → the consumer's wake-up: the
+//!   transport and the scheduler; 0 when the consumer was already awake) and its consumer's
+//!   **work** (receiving, computing, publishing); end to end, the wake-ups add up and the work is
+//!   the rest. The UDS chain's stages stamp theirs the same way (the wake-up is the return of the
+//!   blocking read of a frame's length; reading the body and decoding are work), so both
+//!   pipelines and the floor (nothing but wake-ups) compare part by part.
 //! - **Drops** = scans sent between the first and the last measured command's scan that no
 //!   command came back for (latest-value QoS drops the oldest when a consumer lags).
 //! - **CPU** per process = user + system time (`/proc/PID/stat`) just before the stop.
@@ -42,8 +51,8 @@ use clap::Args;
 use hdrhistogram::Histogram;
 use lodestar_bench::report::{Machine, Summary, new_histogram};
 use lodestar_bench::{
-    ChainConfig, ChainResult, FloorConfig, FloorResult, HopStats, Mechanism, Pin, Rate, Sched,
-    Transport,
+    Breakdown, ChainConfig, ChainResult, FloorConfig, FloorResult, HopStats, Mechanism, Pin, Rate,
+    Sched, Split, Transport,
 };
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -402,6 +411,8 @@ impl CpuStats {
 /// One launch of the graph, measured (histograms kept, for merging).
 struct GraphRound {
     e2e: Histogram<u64>,
+    /// End to end, split into the wake-ups and the stages' work (`None`: not stamped).
+    split: Option<Split>,
     hops: Vec<HopStats>,
     /// Scan published → received at each extra subscriber.
     fanout: Vec<HopStats>,
@@ -421,6 +432,8 @@ struct GraphRound {
 struct GraphRun {
     e2e_hist: Histogram<u64>,
     e2e: Summary,
+    /// End to end, split into the wake-ups and the stages' work (`None`: not stamped).
+    split: Option<Split>,
     hops: Vec<HopStats>,
     fanout: Vec<HopStats>,
     samples: u64,
@@ -448,7 +461,10 @@ impl GraphRun {
             "beams": beams, "subscribers": subscribers, "pin": pin.label(), "sched": sched.label(),
             "hops": self.hops.len(),
             "samples": self.samples, "dropped": self.dropped, "sent": self.sent,
-            "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e, "per_hop_ns": self.hops,
+            "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e,
+            "wakeup_ns": self.split.as_ref().map(|s| Summary::of(&s.wakeup)),
+            "work_ns": self.split.as_ref().map(|s| Summary::of(&s.work)),
+            "per_hop_ns": self.hops,
             "fanout_ns": self.fanout, "cpu": self.cpu.as_ref().map(CpuStats::json),
             "loadavg": self.loadavg, "rounds": self.rounds,
         })
@@ -472,15 +488,18 @@ fn merge_hops<'a>(
     let Some(first) = rounds.next() else {
         return Ok(Vec::new());
     };
-    let mut acc: Vec<(&str, &str, Histogram<u64>)> = first
+    let mut acc: Vec<(&str, &str, Histogram<u64>, Option<Split>)> = first
         .iter()
-        .map(|h| (h.from.as_str(), h.to.as_str(), h.histogram.clone()))
+        .map(|h| {
+            let (from, to) = (h.from.as_str(), h.to.as_str());
+            (from, to, h.histogram.clone(), h.split.clone())
+        })
         .collect();
     for r in rounds {
         if r.len() != acc.len() {
             bail!("rounds differ: {} hops against {}", r.len(), acc.len());
         }
-        for ((from, to, h), s) in acc.iter_mut().zip(r) {
+        for ((from, to, h, split), s) in acc.iter_mut().zip(r) {
             if (s.from.as_str(), s.to.as_str()) != (*from, *to) {
                 bail!(
                     "rounds differ: hop {} → {} against {from} → {to}",
@@ -489,12 +508,22 @@ fn merge_hops<'a>(
                 );
             }
             h.add(&s.histogram)?;
+            merge_split(split, s.split.as_ref())?;
         }
     }
     Ok(acc
         .into_iter()
-        .map(|(from, to, h)| HopStats::new(from, to, h))
+        .map(|(from, to, h, split)| HopStats::new(from, to, h).with_split(split))
         .collect())
+}
+
+/// Adds a round's split to the merged one; a round without one leaves the merge without.
+fn merge_split(acc: &mut Option<Split>, round: Option<&Split>) -> anyhow::Result<()> {
+    match (acc.as_mut(), round) {
+        (Some(a), Some(r)) => a.add(r)?,
+        _ => *acc = None,
+    }
+    Ok(())
 }
 
 /// The graph's rounds merged (histograms added, counts and CPU time summed).
@@ -503,10 +532,14 @@ fn merge_graph(rounds: &[GraphRound]) -> anyhow::Result<GraphRun> {
         bail!("no graph rounds");
     };
     let mut e2e = new_histogram();
+    let mut split = rounds.first().and_then(|r| r.split.clone());
     let mut cpu: Option<CpuStats> = None;
     let (mut samples, mut dropped, mut sent, mut intervals, mut span_ns) = (0, 0, 0, 0, 0);
-    for r in rounds {
+    for (k, r) in rounds.iter().enumerate() {
         e2e.add(&r.e2e)?;
+        if k > 0 {
+            merge_split(&mut split, r.split.as_ref())?;
+        }
         samples += r.samples;
         dropped += r.dropped;
         sent += r.sent;
@@ -519,6 +552,7 @@ fn merge_graph(rounds: &[GraphRound]) -> anyhow::Result<GraphRun> {
     Ok(GraphRun {
         e2e: Summary::of(&e2e),
         e2e_hist: e2e,
+        split,
         hops: merge_hops(rounds.iter().map(|r| r.hops.as_slice()))?,
         fanout: merge_hops(rounds.iter().map(|r| r.fanout.as_slice()))?,
         samples,
@@ -556,6 +590,7 @@ fn merge_chain(rounds: Vec<ChainResult>) -> anyhow::Result<ChainResult> {
         m.dropped += r.dropped;
         m.sent += r.sent;
         m.e2e_histogram.add(&r.e2e_histogram)?;
+        merge_split(&mut m.e2e_split, r.e2e_split.as_ref())?;
         for p in r.cpu {
             match m.cpu.iter_mut().find(|q| q.name == p.name) {
                 Some(q) => q.cpu_ns += p.cpu_ns,
@@ -573,6 +608,8 @@ fn merge_chain(rounds: Vec<ChainResult>) -> anyhow::Result<ChainResult> {
         p.cores = p.cpu_ns as f64 / m.wall_s.max(1e-9) / 1e9;
     }
     m.e2e_ns = Summary::of(&m.e2e_histogram);
+    let split = m.e2e_split.take();
+    m.set_split(split);
     m.per_hop_ns = per_hop;
     m.fanout_ns = fanout;
     m.achieved_rate_hz = if span_s > 0.0 {
@@ -788,6 +825,11 @@ fn run_graph(
     let motor = read(&dir.join("motor.json"))?;
     let cpu = read(&stats).ok().as_ref().and_then(CpuStats::parse);
     let records: Vec<Vec<u64>> = serde_json::from_value(motor["records"].clone())?;
+    // Each link's consumer work per record (absent from an older motor bridge: no split).
+    let works: Vec<Vec<u64>> = match motor.get("work_ns") {
+        Some(w) => serde_json::from_value(w.clone())?,
+        None => Vec::new(),
+    };
     let sent: Vec<u64> = serde_json::from_value(scan["source_stamps_ns"].clone())?;
     if records.len() <= WARMUP + 1 {
         bail!(
@@ -803,7 +845,7 @@ fn run_graph(
         extra.push((*id, pairs));
     }
     let window_ns = (duration_s * 1e9) as u64;
-    let mut round = measure(&records, &sent, &extra, window_ns)?;
+    let mut round = measure(&records, &works, &sent, &extra, window_ns)?;
     round.sent = scan["sent"].as_u64().unwrap_or(sent.len() as u64);
     round.cpu = cpu;
     round.loadavg = lodestar_bench::report::loadavg();
@@ -811,12 +853,15 @@ fn run_graph(
 }
 
 /// Measures one launch from its recordings: `records` = the motor bridge's `[receipt, publish
-/// stamps…]` per command, `sent` = the source's publish stamps, `extra` = each extra
-/// subscriber's `[published, received]` pairs. The first [`WARMUP`] commands are left out,
-/// then the commands whose scan was published within `window_ns` of the first measured one
-/// are measured. `sent`, `cpu` and `loadavg` of the result are left for the caller.
+/// stamps…]` per command, `works` = per command each link's consumer work (index-aligned with
+/// `records`; empty or another length: no split), `sent` = the source's publish stamps, `extra`
+/// = each extra subscriber's `[published, received]` pairs. The first [`WARMUP`] commands are
+/// left out, then the commands whose scan was published within `window_ns` of the first
+/// measured one are measured. `sent`, `cpu` and `loadavg` of the result are left for the
+/// caller.
 fn measure(
     records: &[Vec<u64>],
+    works: &[Vec<u64>],
     sent: &[u64],
     extra: &[(&str, Vec<[u64; 2]>)],
     window_ns: u64,
@@ -832,32 +877,19 @@ fn measure(
         .count();
     let measured = &after[..n];
     let hops = measured[0].len() - 1;
-    let mut e2e = new_histogram();
-    let mut per: Vec<Histogram<u64>> = (0..hops).map(|_| new_histogram()).collect();
-    for r in measured {
-        let (receipt, stamps) = (r[0], &r[1..]);
-        let _ = e2e.record(receipt.saturating_sub(stamps[0]));
-        for k in 0..hops {
-            let next = if k + 1 < hops { stamps[k + 1] } else { receipt };
-            let _ = per[k].record(next.saturating_sub(stamps[k]));
-        }
+    let works = (works.len() == records.len()).then(|| &works[WARMUP..WARMUP + n]);
+    let mut breakdown = Breakdown::new(hops);
+    for (i, r) in measured.iter().enumerate() {
+        let w = works.map_or(&[][..], |w| w[i].as_slice());
+        breakdown.add(&r[1..], r[0], w);
     }
     let (first, last) = (start, measured[measured.len() - 1][1]);
     let expected = sent.iter().filter(|&&s| s >= first && s <= last).count() as u64;
     let samples = measured.len() as u64;
     let mut dropped = expected.saturating_sub(samples);
     let names: Vec<&str> = STAGES.iter().copied().take(hops + 1).collect();
-    let hop_stats: Vec<HopStats> = per
-        .into_iter()
-        .enumerate()
-        .map(|(k, h)| {
-            HopStats::new(
-                names.get(k).copied().unwrap_or("?"),
-                names.get(k + 1).copied().unwrap_or("?"),
-                h,
-            )
-        })
-        .collect();
+    let name = |k: usize| names.get(k).copied().unwrap_or("?").to_string();
+    let hop_stats = breakdown.hop_stats(|k| (name(k), name(k + 1)));
     // Fan-out: the extra subscribers' scan published → received, and their drops over the same
     // window.
     let mut fanout = Vec::new();
@@ -874,7 +906,8 @@ fn measure(
         fanout.push(HopStats::new("scan", id, h));
     }
     Ok(GraphRound {
-        e2e,
+        e2e: breakdown.e2e().clone(),
+        split: breakdown.e2e_split().cloned(),
         hops: hop_stats,
         fanout,
         samples,
@@ -967,8 +1000,17 @@ fn print_table(
         );
     }
     for h in &g.hops {
+        // The split's p50s (each the median of its own part: they need not add up to the p50).
+        let split = match (&h.wakeup_ns, &h.work_ns) {
+            (Some(w), Some(k)) => format!(
+                "  (wake-up p50 {} µs, work p50 {} µs)",
+                us(w.p50),
+                us(k.p50)
+            ),
+            _ => String::new(),
+        };
         println!(
-            "  hop {:>12} → {:<12} p50 {:>8} µs  p99 {:>8} µs",
+            "  hop {:>12} → {:<12} p50 {:>8} µs  p99 {:>8} µs{split}",
             h.from,
             h.to,
             us(h.p50),
@@ -994,32 +1036,46 @@ fn print_table(
                 .collect::<String>()
         )
     };
+    // The end-to-end split: the sum of the wake-ups, and the rest (the stages' work).
+    let split_rows = |split: Option<(Summary, Summary)>| {
+        if let Some((wake, work)) = split {
+            row("  wake-ups", pick(&wake));
+            row("  work", pick(&work));
+        }
+    };
+    let g_split = g
+        .split
+        .as_ref()
+        .map(|s| (Summary::of(&s.wakeup), Summary::of(&s.work)));
     row("lodestar", gv);
+    split_rows(g_split);
     if graph_only {
         return;
     }
+    let ratio_row = |name: &str, a: [u64; 5], b: [u64; 5]| {
+        println!(
+            "{name:<14}{}",
+            a.iter()
+                .zip(b)
+                .map(|(&a, b)| format!("{:>9}", ratio(a, b)))
+                .collect::<String>()
+        )
+    };
     if let Some(u) = uds {
         let uv = pick(&u.e2e_ns);
         row("uds-bincode", uv);
-        println!(
-            "{:<14}{}",
-            "lodestar/uds",
-            gv.iter()
-                .zip(uv)
-                .map(|(&a, b)| format!("{:>9}", ratio(a, b)))
-                .collect::<String>()
-        );
+        split_rows(u.wakeup_ns.zip(u.work_ns));
+        ratio_row("lodestar/uds", gv, uv);
+        if let (Some((gw, _)), Some(uw)) = (g_split, u.wakeup_ns) {
+            ratio_row("  wake-ups", pick(&gw), pick(&uw));
+        }
     }
     let fv = pick(&floor).map(|x| x * hops);
     row("hops×floor", fv);
-    println!(
-        "{:<14}{}",
-        "lodestar/floor",
-        gv.iter()
-            .zip(fv)
-            .map(|(&a, b)| format!("{:>9}", ratio(a, b)))
-            .collect::<String>()
-    );
+    ratio_row("lodestar/floor", gv, fv);
+    if let Some((gw, _)) = g_split {
+        ratio_row("  wake-ups", pick(&gw), fv);
+    }
 }
 
 /// How far the rounds' lodestar/UDS p50 ratios lie apart.
@@ -1174,7 +1230,7 @@ mod tests {
             10,
         );
         // 49 ms after the first measured scan: commands WARMUP..=WARMUP + 49.
-        let r = measure(&records, &sent, &[], 49 * MS).unwrap();
+        let r = measure(&records, &[], &sent, &[], 49 * MS).unwrap();
         assert_eq!(r.samples, 50);
         assert_eq!(r.span_ns, 49 * MS);
         assert_eq!(r.hops.len(), 4);
@@ -1191,7 +1247,98 @@ mod tests {
             r.hops[2].histogram == histogram_of((WARMUP..WARMUP + 50).map(|i| 3_000 + i as u64))
         );
         // Too few commands after the warm-up.
-        assert!(measure(&records[..WARMUP], &sent, &[], MS).is_err());
+        assert!(measure(&records[..WARMUP], &[], &sent, &[], MS).is_err());
+    }
+
+    /// With each link's consumer work recorded, every hop splits into its wake-up (the hop
+    /// minus the work) and the work, per sample; end to end, the wake-ups add up and the work
+    /// is the rest. A consumer that was already awake (work longer than the hop) had no
+    /// wake-up. Without the works, or merged with a round without them, there is no split.
+    #[test]
+    fn a_round_splits_each_hop_into_wake_up_and_work() {
+        let hop = |i: usize, k: usize| 1_000 * (k as u64 + 1) + i as u64;
+        let (records, sent) = launch(1_000 * MS, WARMUP + 50, hop, 1_000);
+        // Link k's consumer worked 300·(k + 1) ns, except on link 2 of command WARMUP, where
+        // it woke before the sample was published (its work outlasts the hop).
+        let works: Vec<Vec<u64>> = (0..records.len())
+            .map(|i| {
+                (0..4)
+                    .map(|k| {
+                        if i == WARMUP && k == 2 {
+                            9_999_999
+                        } else {
+                            300 * (k as u64 + 1)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let r = measure(&records, &works, &sent, &[], 49 * MS).unwrap();
+        assert_eq!(r.samples, 50);
+        let ids = WARMUP..WARMUP + 50;
+        for k in 0..4 {
+            let split = r.hops[k].split.as_ref().expect("every work was stamped");
+            let work = |i: usize| {
+                if i == WARMUP && k == 2 {
+                    hop(i, k)
+                } else {
+                    300 * (k as u64 + 1)
+                }
+            };
+            let wake = |i: usize| (hop(i, k) - work(i)).max(1);
+            assert!(
+                split.work == histogram_of(ids.clone().map(work)),
+                "link {k} work"
+            );
+            assert!(
+                split.wakeup == histogram_of(ids.clone().map(wake)),
+                "link {k} wake-up"
+            );
+            assert_eq!(r.hops[k].wakeup_ns.map(|s| s.count), Some(50));
+        }
+        let total = r.split.as_ref().unwrap();
+        let wake_sum = |i: usize| -> u64 {
+            (0..4)
+                .map(|k| {
+                    if i == WARMUP && k == 2 {
+                        0
+                    } else {
+                        hop(i, k) - 300 * (k as u64 + 1)
+                    }
+                })
+                .sum()
+        };
+        let e2e = |i: usize| (0..4).map(|k| hop(i, k)).sum::<u64>();
+        assert!(total.wakeup == histogram_of(ids.clone().map(wake_sum)));
+        assert!(total.work == histogram_of(ids.clone().map(|i| e2e(i) - wake_sum(i))));
+        // Works of another length (an older motor bridge): no split, the rest unchanged.
+        let plain = measure(&records, &works[1..], &sent, &[], 49 * MS).unwrap();
+        assert!(plain.split.is_none() && plain.hops.iter().all(|h| h.split.is_none()));
+        assert!(plain.e2e == r.e2e);
+        // A work of 0 (a stage that did not stamp it) leaves the run without a split.
+        let mut unstamped = works.clone();
+        unstamped[WARMUP + 3][1] = 0;
+        let u = measure(&records, &unstamped, &sent, &[], 49 * MS).unwrap();
+        assert!(u.split.is_none());
+        // Two split rounds merge their splits; a split one with an unsplit one has none.
+        let again = measure(&records, &works, &sent, &[], 49 * MS).unwrap();
+        let both = merge_graph(&[
+            measure(&records, &works, &sent, &[], 49 * MS).unwrap(),
+            again,
+        ])
+        .unwrap();
+        assert_eq!(both.split.as_ref().map(|s| s.wakeup.len()), Some(100));
+        assert_eq!(both.hops[0].wakeup_ns.map(|s| s.count), Some(100));
+        let m = merge_graph(&[r, u]).unwrap();
+        assert!(m.split.is_none() && m.hops.iter().all(|h| h.wakeup_ns.is_none()));
+        let json = m.json(Shape {
+            rate: Rate::Hz(1000.0),
+            beams: 1024,
+            subscribers: 1,
+            pin: Pin::Same,
+            sched: Sched::Other,
+        });
+        assert!(json["wakeup_ns"].is_null() && json["per_hop_ns"][0].get("wakeup_ns").is_none());
     }
 
     #[test]
@@ -1207,8 +1354,8 @@ mod tests {
         };
         let extra_a = [("recorder", fan(&rec_a, 1))];
         let extra_b = [("recorder", fan(&rec_b, 2))];
-        let mut a = measure(&rec_a, &sent_a, &extra_a, 10_000 * MS).unwrap();
-        let mut b = measure(&rec_b, &sent_b, &extra_b, 10_000 * MS).unwrap();
+        let mut a = measure(&rec_a, &[], &sent_a, &extra_a, 10_000 * MS).unwrap();
+        let mut b = measure(&rec_b, &[], &sent_b, &extra_b, 10_000 * MS).unwrap();
         a.sent = 300;
         b.sent = 150;
         a.cpu = Some(CpuStats {
@@ -1224,8 +1371,8 @@ mod tests {
         assert!(a.dropped > 0 && b.dropped > 0);
         let m = merge_graph(&[a, b]).unwrap();
         let (a, b) = (
-            measure(&rec_a, &sent_a, &extra_a, 10_000 * MS).unwrap(),
-            measure(&rec_b, &sent_b, &extra_b, 10_000 * MS).unwrap(),
+            measure(&rec_a, &[], &sent_a, &extra_a, 10_000 * MS).unwrap(),
+            measure(&rec_b, &[], &sent_b, &extra_b, 10_000 * MS).unwrap(),
         );
         assert_eq!(m.rounds, 2);
         assert_eq!(m.samples, 300);
@@ -1312,6 +1459,8 @@ mod tests {
             achieved_rate_hz: rate_hz,
             e2e_ns: Summary::of(&h),
             per_hop_ns: vec![HopStats::new("s0", "s1", h.clone())],
+            wakeup_ns: None,
+            work_ns: None,
             fanout_ns: Vec::new(),
             cpu: vec![lodestar_bench::report::ProcessCpu {
                 name: "s0".into(),
@@ -1326,6 +1475,7 @@ mod tests {
             loadavg: [0.5; 3],
             prefix: format!("p{wall_s}"),
             e2e_histogram: h,
+            e2e_split: None,
         }
     }
 

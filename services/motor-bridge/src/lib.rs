@@ -74,10 +74,14 @@ impl ServiceConfig for Config {
 /// One recorded command: receipt stamp, then the hop stamps (scan first), ns.
 pub type Record = [u64; 1 + lodestar_msgs::MAX_HOPS];
 
-/// The hop stamps of received commands (preallocated; full = later ones are not kept).
+/// The hop stamps of received commands and each link's consumer work (preallocated; full =
+/// later ones are not kept).
 #[derive(Debug, Default)]
 pub struct Recorder {
     records: Vec<Record>,
+    /// Per record, the work of each link's consumer ([`lodestar_msgs::Hop::work_ns`]): the
+    /// next hop's, and for the last link this bridge's own, from its wake-up to the receipt.
+    works: Vec<[u64; lodestar_msgs::MAX_HOPS]>,
     hops: usize,
     roles: Vec<String>,
 }
@@ -87,13 +91,15 @@ impl Recorder {
     pub fn new(capacity: usize) -> Self {
         Self {
             records: Vec::with_capacity(capacity),
+            works: Vec::with_capacity(capacity),
             hops: 0,
             roles: Vec::new(),
         }
     }
 
-    /// Keeps `cmd`'s stamps if it derives from a scan (and there is room; no allocation).
-    pub fn record(&mut self, cmd: &VelocityCommand, receipt_ns: u64) {
+    /// Keeps `cmd`'s stamps and works if it derives from a scan (and there is room; no
+    /// allocation). `woke_ns`: when this thread woke for it (0: not measured).
+    pub fn record(&mut self, cmd: &VelocityCommand, receipt_ns: u64, woke_ns: u64) {
         let hops = cmd.header.hops();
         if hops.first().and_then(|h| h.role().ok()) != Some(NodeRole::Scan)
             || self.records.len() == self.records.capacity()
@@ -115,13 +121,23 @@ impl Recorder {
         for (d, h) in r[1..].iter_mut().zip(hops) {
             *d = h.stamp_ns;
         }
+        let mut w = [0u64; lodestar_msgs::MAX_HOPS];
+        for (k, d) in w.iter_mut().enumerate().take(hops.len()) {
+            *d = match hops.get(k + 1) {
+                Some(next) => u64::from(next.work_ns),
+                None => u64::from(lodestar_msgs::work_between(woke_ns, receipt_ns)),
+            };
+        }
         self.records.push(r);
+        self.works.push(w);
     }
 
-    /// `{"roles": [..], "records": [[receipt, hop0, ..], ..]}`.
+    /// `{"roles": [..], "records": [[receipt, hop0, ..], ..], "work_ns": [[link0, ..], ..]}`
+    /// (`work_ns`: per record, each link's consumer work; 0 = not measured).
     pub fn to_json(&self) -> String {
         let recs: Vec<&[u64]> = self.records.iter().map(|r| &r[..1 + self.hops]).collect();
-        serde_json::json!({"roles": self.roles, "records": recs}).to_string()
+        let works: Vec<&[u64]> = self.works.iter().map(|w| &w[..self.hops]).collect();
+        serde_json::json!({"roles": self.roles, "records": recs, "work_ns": works}).to_string()
     }
 }
 
@@ -220,7 +236,7 @@ pub fn run(ctx: Ctx, cfg: Config, shutdown: Shutdown) -> Result<LoopExit, NodeEr
             send_zero(&mut base, clock.now_ns(), CommandMode::Stale)?;
         } else if id.has_event_from(&g_cmd) {
             while let Some(c) = commands.receive()? {
-                recorder.record(&c, lodestar_msgs::monotonic_now_ns());
+                recorder.record(&c, lodestar_msgs::monotonic_now_ns(), waitloop::woke_ns());
                 ctx.clock.observe(c.header.source_stamp_ns);
                 let now = clock.now_ns();
                 send(

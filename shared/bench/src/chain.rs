@@ -3,7 +3,9 @@
 
 use crate::config::{ChainConfig, ConfigError, Transport};
 use crate::procs::{ProcError, Procs};
-use crate::report::{ChainResult, HopStats, ProcessCpu, Summary, loadavg, new_histogram};
+use crate::report::{
+    Breakdown, ChainResult, HopStats, ProcessCpu, Summary, loadavg, new_histogram,
+};
 use crate::stage::{Record, StageSpec, stage_name};
 use crate::sys::available_cpus;
 use core::sync::atomic::{AtomicU64, Ordering};
@@ -280,6 +282,8 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         achieved_rate_hz: 0.0,
         e2e_ns: Summary::default(),
         per_hop_ns: Vec::new(),
+        wakeup_ns: None,
+        work_ns: None,
         fanout_ns: Vec::new(),
         cpu: Vec::new(),
         in_order: true,
@@ -289,6 +293,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         loadavg: load,
         prefix: prefix.clone(),
         e2e_histogram: new_histogram(),
+        e2e_split: None,
     };
     for (spec, c) in specs.iter().zip(procs.children()) {
         if let Some(Ok(r)) = c.exit {
@@ -322,43 +327,25 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
                 .push(HopStats::new(&stage_name(cfg.hops, 0, 0), &spec.name(), h));
             continue;
         }
-        // The final sink: end to end and per hop.
-        let mut hop_h: Vec<_> = (0..cfg.hops).map(|_| new_histogram()).collect();
-        let (mut first, mut last, mut n) = (u64::MAX, 0u64, 0u64);
+        // The final sink: end to end and per hop, each split into wake-up and work.
+        let mut breakdown = Breakdown::new(cfg.hops);
+        let (mut first, mut last) = (u64::MAX, 0u64);
         for r in measured {
-            let hops = r.hops();
-            let Some(&h0) = hops.first() else { continue };
-            n += 1;
-            first = first.min(r.recv_ns);
-            last = last.max(r.recv_ns);
-            let _ = result
-                .e2e_histogram
-                .record(r.recv_ns.saturating_sub(h0).max(1));
-            let mut stamps = hops.iter().copied().chain(core::iter::once(r.recv_ns));
-            let mut prev = stamps.next().unwrap_or(0);
-            for (k, t) in stamps.enumerate() {
-                if let Some(h) = hop_h.get_mut(k) {
-                    let _ = h.record(t.saturating_sub(prev).max(1));
-                }
-                prev = t;
+            if breakdown.add(r.hops(), r.recv_ns, &r.consumer_works()) {
+                first = first.min(r.recv_ns);
+                last = last.max(r.recv_ns);
             }
         }
+        let n = breakdown.samples();
+        result.e2e_histogram = breakdown.e2e().clone();
+        result.set_split(breakdown.e2e_split().cloned());
         result.samples = n;
         if n > 1 && last > first {
             result.achieved_rate_hz = (n - 1) as f64 / ((last - first) as f64 / 1e9);
         }
         result.e2e_ns = Summary::of(&result.e2e_histogram);
-        result.per_hop_ns = hop_h
-            .into_iter()
-            .enumerate()
-            .map(|(k, h)| {
-                HopStats::new(
-                    &stage_name(cfg.hops, k, 0),
-                    &stage_name(cfg.hops, k + 1, 0),
-                    h,
-                )
-            })
-            .collect();
+        result.per_hop_ns =
+            breakdown.hop_stats(|k| (stage_name(cfg.hops, k, 0), stage_name(cfg.hops, k + 1, 0)));
     }
     drop(procs);
     Ok(result)

@@ -435,7 +435,8 @@ fn relay_stage<S: ChainService, I: Payload, O: Payload, W: Relay<I, O>>(
     let role = spec.role();
     let mut on_sample = |s: &I, _now: u64| -> Result<bool, IoxError> {
         let stop = s.header().seq == STOP_SEQ;
-        output.send_with(|o| relay(&mut work, s, o, seq, role))?;
+        // The synthetic transports do not stamp their wake-ups: no split.
+        output.send_with(|o| relay(&mut work, s, o, seq, role, 0))?;
         seq += 1;
         Ok(stop)
     };
@@ -465,7 +466,7 @@ fn sink_stage<S: ChainService, I: Payload>(
         .min(1 << 24);
     let mut rec = Recorder::new(spec.name(), capacity);
     let mut on_sample =
-        |s: &I, now: u64| -> Result<bool, IoxError> { Ok(rec.record(s.header(), now)) };
+        |s: &I, now: u64| -> Result<bool, IoxError> { Ok(rec.record(s.header(), now, 0)) };
     announce_ready().map_err(err("ready"))?;
     let lost = S::wait_loop(&[input.listener()?], &mut || input.drain(&mut on_sample))?;
     let mut report = rec.finish(&spec.record_path()).map_err(err("records"))?;

@@ -57,7 +57,7 @@ pub mod work;
 pub use chain::{ChainError, run_chain};
 pub use config::{ChainConfig, Pin, Rate, Sched, Transport};
 pub use floor::{FloorConfig, FloorResult, Mechanism, run_floor};
-pub use report::{BenchReport, ChainResult, HopStats, Summary};
+pub use report::{BenchReport, Breakdown, ChainResult, HopStats, Split, Summary};
 pub use stage::StageSpec;
 
 use serde::{Deserialize, Serialize};

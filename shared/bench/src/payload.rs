@@ -157,6 +157,7 @@ fn encode_header<E: Encoder>(h: &Header, e: &mut E) -> Result<(), EncodeError> {
     for hop in hops {
         hop.stamp_ns.encode(e)?;
         hop.role.encode(e)?;
+        hop.work_ns.encode(e)?;
     }
     Ok(())
 }
@@ -170,10 +171,12 @@ fn decode_header<D: Decoder<Context = ()>>(h: &mut Header, d: &mut D) -> Result<
         h.hops[i] = if i < n {
             let stamp_ns = u64::decode(d)?;
             let role = u8::decode(d)?;
+            let work_ns = u32::decode(d)?;
             Hop {
                 stamp_ns,
                 role,
-                reserved: [0; 7],
+                reserved: [0; 3],
+                work_ns,
             }
         } else {
             Hop::default()

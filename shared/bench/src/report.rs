@@ -51,7 +51,42 @@ impl Summary {
     }
 }
 
-/// One hop's latency (issue 6's `per_hop_ns` entry: `from`, `to`, `p50`, `p99`, plus the rest).
+/// A latency split in two, per sample: the **wake-up** (from a publish to the return of the
+/// consumer's blocking wait: the transport and the scheduler) and the **work** (from that
+/// wake-up to the consumer's own publish, or its receipt at a sink: receiving, decoding,
+/// computing, publishing). The two add up to the latency of each sample.
+#[derive(Debug, Clone)]
+pub struct Split {
+    /// Wake-ups, ns.
+    pub wakeup: Histogram<u64>,
+    /// Work, ns.
+    pub work: Histogram<u64>,
+}
+
+impl Split {
+    /// Empty histograms.
+    pub fn new() -> Self {
+        Self {
+            wakeup: new_histogram(),
+            work: new_histogram(),
+        }
+    }
+
+    /// Adds `other`'s samples.
+    pub fn add(&mut self, other: &Split) -> Result<(), hdrhistogram::AdditionError> {
+        self.wakeup.add(&other.wakeup)?;
+        self.work.add(&other.work)
+    }
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One hop's latency (issue 6's `per_hop_ns` entry: `from`, `to`, `p50`, `p99`, plus the rest,
+/// and its split into wake-up and work when every stage stamped its work).
 #[derive(Debug, Clone, Serialize)]
 pub struct HopStats {
     /// Publishing stage.
@@ -68,9 +103,18 @@ pub struct HopStats {
     pub p999: u64,
     /// Largest.
     pub max: u64,
+    /// The publish → the consumer's wake-up part (see [`Split`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wakeup_ns: Option<Summary>,
+    /// The consumer's work part (see [`Split`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub work_ns: Option<Summary>,
     /// The histogram (for plots).
     #[serde(skip)]
     pub histogram: Histogram<u64>,
+    /// The split's histograms (for merging).
+    #[serde(skip)]
+    pub split: Option<Split>,
 }
 
 impl HopStats {
@@ -85,8 +129,110 @@ impl HopStats {
             p99: s.p99,
             p999: s.p999,
             max: s.max,
+            wakeup_ns: None,
+            work_ns: None,
             histogram: h,
+            split: None,
         }
+    }
+
+    /// With the hop's split into wake-up and work (`None`: not measured).
+    pub fn with_split(mut self, split: Option<Split>) -> Self {
+        self.wakeup_ns = split.as_ref().map(|s| Summary::of(&s.wakeup));
+        self.work_ns = split.as_ref().map(|s| Summary::of(&s.work));
+        self.split = split;
+        self
+    }
+}
+
+/// A chain's latencies accumulated sample by sample from its stamps: end to end, per link,
+/// and, while every sample carries every consumer's work, each split into wake-up and work
+/// ([`Split`]).
+#[derive(Debug, Clone)]
+pub struct Breakdown {
+    e2e: Histogram<u64>,
+    links: Vec<Histogram<u64>>,
+    /// Per link, then end to end (`None` once a sample came without the work of each link).
+    split: Option<(Vec<Split>, Split)>,
+    samples: u64,
+}
+
+impl Breakdown {
+    /// For a chain of `links` links.
+    pub fn new(links: usize) -> Self {
+        Self {
+            e2e: new_histogram(),
+            links: (0..links).map(|_| new_histogram()).collect(),
+            split: Some(((0..links).map(|_| Split::new()).collect(), Split::new())),
+            samples: 0,
+        }
+    }
+
+    /// One sample that reached the sink at `receipt`: `stamps` are its publish stamps (the
+    /// source's first, one per link), `works[k]` the work of link `k`'s consumer (from its
+    /// wake-up to its publish, or to `receipt` for the sink; 0: not measured). A sample with
+    /// another number of stamps is left out (`false`). Link `k`'s wake-up is its latency
+    /// minus its consumer's work, 0 when the consumer was already awake (it found the sample
+    /// while working on an earlier one); the end-to-end wake-up is the sum of the links', the
+    /// end-to-end work the rest.
+    pub fn add(&mut self, stamps: &[u64], receipt: u64, works: &[u64]) -> bool {
+        let n = self.links.len();
+        if stamps.len() != n || n == 0 {
+            return false;
+        }
+        self.samples += 1;
+        let e2e = receipt.saturating_sub(stamps[0]);
+        let _ = self.e2e.record(e2e.max(1));
+        let measured = works.len() == n && works.iter().all(|&w| w > 0);
+        if !measured {
+            self.split = None;
+        }
+        let mut wake_sum = 0u64;
+        for k in 0..n {
+            let next = stamps.get(k + 1).copied().unwrap_or(receipt);
+            let lat = next.saturating_sub(stamps[k]);
+            let _ = self.links[k].record(lat.max(1));
+            if let Some((links, _)) = &mut self.split {
+                let work = works[k].min(lat);
+                let wake = lat - work;
+                wake_sum += wake;
+                let _ = links[k].wakeup.record(wake.max(1));
+                let _ = links[k].work.record(work.max(1));
+            }
+        }
+        if let Some((_, total)) = &mut self.split {
+            let _ = total.wakeup.record(wake_sum.max(1));
+            let _ = total.work.record(e2e.saturating_sub(wake_sum).max(1));
+        }
+        true
+    }
+
+    /// Samples added.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// The end-to-end histogram.
+    pub fn e2e(&self) -> &Histogram<u64> {
+        &self.e2e
+    }
+
+    /// The end-to-end split (`None`: not every sample carried every work).
+    pub fn e2e_split(&self) -> Option<&Split> {
+        self.split.as_ref().map(|(_, t)| t)
+    }
+
+    /// Each link's stats, named by `name(k)` = (from, to).
+    pub fn hop_stats(&self, name: impl Fn(usize) -> (String, String)) -> Vec<HopStats> {
+        self.links
+            .iter()
+            .enumerate()
+            .map(|(k, h)| {
+                let (from, to) = name(k);
+                let split = self.split.as_ref().map(|(l, _)| l[k].clone());
+                HopStats::new(&from, &to, h.clone()).with_split(split)
+            })
+            .collect()
     }
 }
 
@@ -135,6 +281,13 @@ pub struct ChainResult {
     pub e2e_ns: Summary,
     /// Each link of the main chain (publish stamp → next publish stamp, or → receipt).
     pub per_hop_ns: Vec<HopStats>,
+    /// The end-to-end wake-ups: the sum of each link's publish → its consumer's wake-up
+    /// ([`Split`]; absent when a stage did not stamp its work).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wakeup_ns: Option<Summary>,
+    /// The end-to-end work: the rest of the end-to-end latency.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub work_ns: Option<Summary>,
     /// The extra subscribers of the first link (scan published → received).
     pub fanout_ns: Vec<HopStats>,
     /// CPU per process.
@@ -154,6 +307,18 @@ pub struct ChainResult {
     /// The end-to-end histogram (for plots).
     #[serde(skip)]
     pub e2e_histogram: Histogram<u64>,
+    /// The end-to-end split's histograms (for merging).
+    #[serde(skip)]
+    pub e2e_split: Option<Split>,
+}
+
+impl ChainResult {
+    /// Sets the end-to-end split and its summaries.
+    pub fn set_split(&mut self, split: Option<Split>) {
+        self.wakeup_ns = split.as_ref().map(|s| Summary::of(&s.wakeup));
+        self.work_ns = split.as_ref().map(|s| Summary::of(&s.work));
+        self.e2e_split = split;
+    }
 }
 
 /// Issue 6 §4's JSON document: `{"runs": [...], "floor_one_way_ns": {"p50", "p99"}}` (the

@@ -216,7 +216,8 @@ pub struct StageReport {
     pub lost_wakeups: u64,
 }
 
-/// One received sample at a sink: the source stamp, the publish stamps and the receipt.
+/// One received sample at a sink: the source stamp, the publish stamps, each hop's work, the
+/// sink's wake-up and the receipt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Record {
     /// `Header::source_stamp_ns`.
@@ -227,10 +228,14 @@ pub struct Record {
     pub hops: [u64; MAX_HOPS],
     /// `CLOCK_MONOTONIC` when the sink had the sample (after receive / decode).
     pub recv_ns: u64,
+    /// Each hop's [`Hop::work_ns`](lodestar_msgs::Hop::work_ns), oldest first.
+    pub works: [u64; MAX_HOPS],
+    /// `CLOCK_MONOTONIC` when the sink woke for the sample (0: not measured).
+    pub woke_ns: u64,
 }
 
 /// u64 words per [`Record`] in a record file.
-pub const RECORD_WORDS: usize = 3 + MAX_HOPS;
+pub const RECORD_WORDS: usize = 4 + 2 * MAX_HOPS;
 
 impl Record {
     fn to_words(self) -> [u64; RECORD_WORDS] {
@@ -238,8 +243,23 @@ impl Record {
         w[0] = self.source_ns;
         w[1] = self.hop_count;
         w[2..2 + MAX_HOPS].copy_from_slice(&self.hops);
+        w[2 + MAX_HOPS..2 + 2 * MAX_HOPS].copy_from_slice(&self.works);
+        w[2 + 2 * MAX_HOPS] = self.woke_ns;
         w[RECORD_WORDS - 1] = self.recv_ns;
         w
+    }
+
+    /// The work of each link's consumer, for [`Breakdown::add`](crate::report::Breakdown::add):
+    /// the next hop's work, and for the last link the sink's, from its wake-up to the receipt
+    /// (0: not measured).
+    pub fn consumer_works(&self) -> Vec<u64> {
+        let n = self.hops().len();
+        (0..n)
+            .map(|k| match self.works.get(k + 1) {
+                Some(&w) if k + 1 < n => w,
+                _ => u64::from(lodestar_msgs::work_between(self.woke_ns, self.recv_ns)),
+            })
+            .collect()
     }
 
     /// Parses a record file (little-endian u64 words); a truncated tail is ignored.
@@ -255,11 +275,15 @@ impl Record {
                 }
                 let mut hops = [0u64; MAX_HOPS];
                 hops.copy_from_slice(&w[2..2 + MAX_HOPS]);
+                let mut works = [0u64; MAX_HOPS];
+                works.copy_from_slice(&w[2 + MAX_HOPS..2 + 2 * MAX_HOPS]);
                 Record {
                     source_ns: w[0],
                     hop_count: w[1].min(MAX_HOPS as u64),
                     hops,
                     recv_ns: w[RECORD_WORDS - 1],
+                    works,
+                    woke_ns: w[2 + 2 * MAX_HOPS],
                 }
             })
             .collect()
@@ -296,9 +320,9 @@ impl Recorder {
         }
     }
 
-    /// Notes a received sample with header `h`, had at `recv_ns`. Returns `true` for the stop
-    /// marker (which is not recorded).
-    pub fn record(&mut self, h: &Header, recv_ns: u64) -> bool {
+    /// Notes a received sample with header `h`, had at `recv_ns` after a wake-up at `woke_ns`
+    /// (0: not measured). Returns `true` for the stop marker (which is not recorded).
+    pub fn record(&mut self, h: &Header, recv_ns: u64, woke_ns: u64) -> bool {
         if h.seq == STOP_SEQ {
             return true;
         }
@@ -310,12 +334,14 @@ impl Recorder {
         self.last_source_ns = h.source_stamp_ns;
         let mut prev = h.source_stamp_ns;
         let mut hops = [0u64; MAX_HOPS];
+        let mut works = [0u64; MAX_HOPS];
         for (i, hop) in h.hops().iter().enumerate() {
             if hop.stamp_ns < prev {
                 self.report.stamps_monotonic = false;
             }
             prev = hop.stamp_ns;
             hops[i] = hop.stamp_ns;
+            works[i] = u64::from(hop.work_ns);
         }
         if recv_ns < prev {
             self.report.stamps_monotonic = false;
@@ -326,6 +352,8 @@ impl Recorder {
                 hop_count: h.hops().len() as u64,
                 hops,
                 recv_ns,
+                works,
+                woke_ns,
             });
         } else {
             self.report.records_lost += 1;
@@ -382,14 +410,16 @@ impl Relay<VelocityCommand, VelocityCommand> for Forward {
 }
 
 /// A relay's step on one input: the work (skipped for the stop marker, which is forwarded as
-/// is), then the output's header stamped last (so the hop includes the work). `seq` is this
-/// relay's own sequence number.
+/// is), then the output's header stamped last (so the hop includes the work), with the work
+/// since the relay woke for the input at `woke_ns` (0: not measured). `seq` is this relay's own
+/// sequence number.
 pub fn relay<I: Payload, O: Payload, W: Relay<I, O>>(
     work: &mut W,
     input: &I,
     out: &mut O,
     seq: u64,
     role: NodeRole,
+    woke_ns: u64,
 ) {
     let up = *input.header();
     let stop = up.seq == STOP_SEQ;
@@ -397,7 +427,7 @@ pub fn relay<I: Payload, O: Payload, W: Relay<I, O>>(
         work.work(input, out);
     }
     let seq = if stop { STOP_SEQ } else { seq };
-    *out.header_mut() = Header::derive_from(&up, seq, role, monotonic_now_ns());
+    *out.header_mut() = Header::derive_after_wake(&up, seq, role, monotonic_now_ns(), woke_ns);
 }
 
 /// A transport's consumer loops, for [`dispatch`].
@@ -590,8 +620,12 @@ mod tests {
         scan.header = Header::source(3, NodeRole::Scan, 100, 110);
         let mut work = LandmarksWork::new().unwrap();
         let mut obs = LandmarkObservation::ZERO;
-        relay(&mut work, &*scan, &mut obs, 9, NodeRole::Landmarks);
+        let woke = monotonic_now_ns();
+        relay(&mut work, &*scan, &mut obs, 9, NodeRole::Landmarks, woke);
         assert_eq!(obs.header.seq, 9);
+        let hop = obs.header.hops()[1];
+        assert!(hop.work_ns > 0, "the detector's work is stamped");
+        assert_eq!(u64::from(hop.work_ns), hop.stamp_ns - woke);
         assert_eq!(obs.header.source_stamp_ns, 100);
         assert_eq!(obs.header.hops().len(), 2);
         assert_eq!(obs.scan_seq, 3);
@@ -601,27 +635,32 @@ mod tests {
         );
         scan.header = Header::source(STOP_SEQ, NodeRole::Scan, 200, 210);
         let mut stop = LandmarkObservation::ZERO;
-        relay(&mut work, &*scan, &mut stop, 10, NodeRole::Landmarks);
+        relay(&mut work, &*scan, &mut stop, 10, NodeRole::Landmarks, 0);
         assert_eq!(stop.header.seq, STOP_SEQ);
         assert_eq!(stop.scan_seq, 0, "no work on the stop marker");
         let mut c = VelocityCommand::ZERO;
         c.header = obs.header;
         c.v_m_s = 0.25;
         let mut out = VelocityCommand::ZERO;
-        relay(&mut Forward, &c, &mut out, 1, NodeRole::Motor);
+        relay(&mut Forward, &c, &mut out, 1, NodeRole::Motor, 0);
         assert_eq!(out.v_m_s, 0.25);
+        assert_eq!(
+            out.header.hops()[2].work_ns,
+            0,
+            "not measured without a wake-up"
+        );
     }
 
     #[test]
     fn recorder_checks_order_and_stamps() {
         let mut r = Recorder::new("motor".into(), 1);
         let h = Header::source(1, NodeRole::Scan, 100, 110);
-        assert!(!r.record(&h, 120));
+        assert!(!r.record(&h, 120, 115));
         let h2 = Header::source(2, NodeRole::Scan, 200, 210);
-        assert!(!r.record(&h2, 205)); // receipt before the last hop
-        assert!(!r.record(&h, 300)); // out of order
+        assert!(!r.record(&h2, 205, 0)); // receipt before the last hop
+        assert!(!r.record(&h, 300, 0)); // out of order
         let stop = Header { seq: STOP_SEQ, ..h };
-        assert!(r.record(&stop, 400));
+        assert!(r.record(&stop, 400, 0));
         assert_eq!(r.report.received, 3);
         assert!(!r.report.in_order);
         assert!(!r.report.stamps_monotonic);
@@ -634,6 +673,28 @@ mod tests {
         assert_eq!(recs.len(), 1);
         assert_eq!(recs[0].hops(), [110]);
         assert_eq!(recs[0].recv_ns, 120);
+        assert_eq!(recs[0].woke_ns, 115);
+        assert_eq!(recs[0].consumer_works(), [5], "the sink's own share");
         assert!(Record::parse_file(&[1, 2, 3]).is_empty());
+    }
+
+    /// Each link's consumer work: the next hop's stamped work, the sink's from its wake-up.
+    #[test]
+    fn a_record_gives_each_links_consumer_work() {
+        let src = Header::source(1, NodeRole::Scan, 100, 110);
+        let lm = Header::derive_after_wake(&src, 1, NodeRole::Landmarks, 150, 140);
+        let mut r = Recorder::new("motor".into(), 1);
+        assert!(!r.record(&lm, 170, 160));
+        let path = std::env::temp_dir().join(format!("rec-work-{}.bin", std::process::id()));
+        r.finish(&path).unwrap();
+        let recs = Record::parse_file(&std::fs::read(&path).unwrap());
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(recs[0].hops(), [110, 150]);
+        assert_eq!(recs[0].consumer_works(), [10, 10]);
+        let unmeasured = Record {
+            woke_ns: 0,
+            ..recs[0]
+        };
+        assert_eq!(unmeasured.consumer_works(), [10, 0]);
     }
 }

@@ -124,14 +124,17 @@ impl Drop for Input {
     }
 }
 
-/// Reads the next framed message into `buf`; `Ok(None)` at a clean end of stream.
-fn read_frame<'b>(r: &mut impl Read, buf: &'b mut [u8]) -> io::Result<Option<&'b [u8]>> {
+/// Reads the next framed message into `buf`; `Ok(None)` at a clean end of stream. With it, the
+/// time the blocking read of its length returned (`CLOCK_MONOTONIC`): the reader's wake-up, as
+/// a graph process's wait loop stamps it; the body's read and decoding are the reader's work.
+fn read_frame<'b>(r: &mut impl Read, buf: &'b mut [u8]) -> io::Result<Option<(&'b [u8], u64)>> {
     let mut len = [0u8; LEN_BYTES];
     match r.read_exact(&mut len) {
         Ok(()) => {}
         Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => return Ok(None),
         Err(e) => return Err(e),
     }
+    let woke = monotonic_now_ns();
     let n = u32::from_le_bytes(len) as usize;
     let Some(body) = buf.get_mut(..n) else {
         return Err(io::Error::new(
@@ -140,7 +143,7 @@ fn read_frame<'b>(r: &mut impl Read, buf: &'b mut [u8]) -> io::Result<Option<&'b
         ));
     };
     r.read_exact(body)?;
-    Ok(Some(body))
+    Ok(Some((body, woke)))
 }
 
 fn source(spec: &StageSpec) -> io::Result<StageReport> {
@@ -188,12 +191,12 @@ fn relay_stage<I: Payload, O: Payload, W: Relay<I, O>>(
     let mut reader = input.accept()?;
     let mut seq = 0u64;
     let mut received = 0u64;
-    while let Some(frame) = read_frame(&mut reader, &mut buf)? {
+    while let Some((frame, woke)) = read_frame(&mut reader, &mut buf)? {
         decode_into(frame, &mut *sample).map_err(io::Error::other)?;
         let stop = sample.header().seq == STOP_SEQ;
         // A fresh output, as an iceoryx2 loan (and the service's) starts zeroed.
         *output = O::ZERO;
-        relay(&mut work, &*sample, &mut *output, seq, spec.role());
+        relay(&mut work, &*sample, &mut *output, seq, spec.role(), woke);
         out.send(&*output)?;
         seq += 1;
         if stop {
@@ -227,10 +230,10 @@ fn sink_stage<I: Payload>(spec: &StageSpec) -> io::Result<StageReport> {
     let mut buf = vec![0u8; MAX_WIRE_BYTES];
     announce_ready()?;
     let mut reader = input.accept()?;
-    while let Some(frame) = read_frame(&mut reader, &mut buf)? {
+    while let Some((frame, woke)) = read_frame(&mut reader, &mut buf)? {
         decode_into(frame, &mut *sample).map_err(io::Error::other)?;
         let now = monotonic_now_ns();
-        if rec.record(sample.header(), now) {
+        if rec.record(sample.header(), now, woke) {
             break;
         }
     }
@@ -272,7 +275,7 @@ fn supervisor(spec: &StageSpec) -> io::Result<StageReport> {
             // One message the kernel has, then every one the read buffer already holds (poll
             // only sees the socket).
             loop {
-                let Some(frame) = read_frame(&mut readers[k], &mut buf)? else {
+                let Some((frame, _)) = read_frame(&mut readers[k], &mut buf)? else {
                     open[k] = false;
                     break;
                 };
@@ -324,7 +327,9 @@ mod tests {
         wire.extend_from_slice(b"abc");
         let mut buf = [0u8; 8];
         let mut r = &wire[..];
-        assert_eq!(read_frame(&mut r, &mut buf).unwrap(), Some(&b"abc"[..]));
+        let (frame, woke) = read_frame(&mut r, &mut buf).unwrap().unwrap();
+        assert_eq!(frame, b"abc");
+        assert!(woke > 0);
         assert_eq!(read_frame(&mut r, &mut buf).unwrap(), None);
         let big = 100u32.to_le_bytes();
         assert!(read_frame(&mut &big[..], &mut buf).is_err());

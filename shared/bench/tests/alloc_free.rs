@@ -102,7 +102,14 @@ fn fresh_relay<I: Payload, O: Payload, W: Relay<I, O>>(
     role: NodeRole,
 ) {
     *out = O::ZERO;
-    relay(work, input, out, seq, role);
+    relay(
+        work,
+        input,
+        out,
+        seq,
+        role,
+        lodestar_msgs::monotonic_now_ns(),
+    );
 }
 
 #[test]

@@ -16,7 +16,8 @@ use iceoryx2::prelude::ZeroCopySend;
 /// How many hops a [`Header`] can record.
 pub const MAX_HOPS: usize = 8;
 
-/// One publish step on a sample's path: who published it and when.
+/// One publish step on a sample's path: who published it, when, and how long after the
+/// publisher woke for it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("lodestar.Hop.v1")]
@@ -26,7 +27,14 @@ pub struct Hop {
     /// The publisher's [`NodeRole`] as a `u8`.
     pub role: u8,
     /// Zero.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 3],
+    /// The publisher's **work** on this sample: `CLOCK_MONOTONIC` nanoseconds from its thread's
+    /// wake-up for the input the sample derives from to this publish (saturated at `u32::MAX`,
+    /// at least 1). 0: not measured (a source's hop, a publisher outside a wait loop, a lockstep
+    /// run's simulated clock). The rest of the hop, from the previous publish to that wake-up,
+    /// is the transport's (see [`Header::hop_delays_ns`]). These four bytes were reserved (zero)
+    /// before, so a sample from an older publisher reads as "not measured".
+    pub work_ns: u32,
 }
 
 impl Hop {
@@ -35,13 +43,38 @@ impl Hop {
         Self {
             stamp_ns,
             role: role as u8,
-            reserved: [0; 7],
+            reserved: [0; 3],
+            work_ns: 0,
         }
+    }
+
+    /// [`Hop::new`] with the publisher's work on the sample (see [`Hop::work_ns`]): the time
+    /// from its wake-up at `woke_ns` to `stamp_ns`, or 0 when `woke_ns` is 0 or later.
+    pub const fn after_wake(role: NodeRole, stamp_ns: u64, woke_ns: u64) -> Self {
+        let mut hop = Self::new(role, stamp_ns);
+        hop.work_ns = work_between(woke_ns, stamp_ns);
+        hop
     }
 
     /// The publisher's role.
     pub fn role(&self) -> Result<NodeRole, UnknownVariant> {
         NodeRole::try_from(self.role)
+    }
+}
+
+/// [`Hop::work_ns`] from a wake-up at `woke_ns` to a publish at `stamp_ns`: 0 (not measured)
+/// when `woke_ns` is 0 or later than the stamp, else the difference, at least 1.
+pub const fn work_between(woke_ns: u64, stamp_ns: u64) -> u32 {
+    if woke_ns == 0 || stamp_ns < woke_ns {
+        return 0;
+    }
+    let d = stamp_ns - woke_ns;
+    if d == 0 {
+        1
+    } else if d > u32::MAX as u64 {
+        u32::MAX
+    } else {
+        d as u32
     }
 }
 
@@ -79,7 +112,8 @@ impl Header {
         hops: [Hop {
             stamp_ns: 0,
             role: 0,
-            reserved: [0; 7],
+            reserved: [0; 3],
+            work_ns: 0,
         }; MAX_HOPS],
         hop_count: 0,
         hops_dropped: 0,
@@ -102,6 +136,19 @@ impl Header {
     /// `role` at `now_ns` with this publisher's own `seq`: copies the source stamp and the hops,
     /// then appends this hop.
     pub fn derive_from(upstream: &Header, seq: u64, role: NodeRole, now_ns: u64) -> Self {
+        Self::derive_after_wake(upstream, seq, role, now_ns, 0)
+    }
+
+    /// [`Header::derive_from`] by a publisher that woke for `upstream`'s sample at `woke_ns`
+    /// (`CLOCK_MONOTONIC`, as `now_ns`; 0: unknown): the new hop carries its work
+    /// ([`Hop::work_ns`]).
+    pub fn derive_after_wake(
+        upstream: &Header,
+        seq: u64,
+        role: NodeRole,
+        now_ns: u64,
+        woke_ns: u64,
+    ) -> Self {
         let mut h = *upstream;
         h.seq = seq;
         h.hop_count = h.hop_count.min(MAX_HOPS as u8);
@@ -109,19 +156,23 @@ impl Header {
         for hop in &mut h.hops[h.hop_count as usize..] {
             *hop = Hop::default();
         }
-        h.push_hop(role, now_ns);
+        h.push(Hop::after_wake(role, now_ns, woke_ns));
         h
     }
 
     /// Appends a hop. When all [`MAX_HOPS`] are used the last one is replaced (the first, the
     /// source's, and the newest are the ones latency needs) and `hops_dropped` counts it.
     pub fn push_hop(&mut self, role: NodeRole, now_ns: u64) {
+        self.push(Hop::new(role, now_ns));
+    }
+
+    fn push(&mut self, hop: Hop) {
         let n = (self.hop_count as usize).min(MAX_HOPS);
         if n < MAX_HOPS {
-            self.hops[n] = Hop::new(role, now_ns);
+            self.hops[n] = hop;
             self.hop_count = (n + 1) as u8;
         } else {
-            self.hops[MAX_HOPS - 1] = Hop::new(role, now_ns);
+            self.hops[MAX_HOPS - 1] = hop;
             self.hop_count = MAX_HOPS as u8;
             self.hops_dropped = self.hops_dropped.saturating_add(1);
         }
@@ -191,6 +242,7 @@ mod tests {
         assert_eq!(size_of::<Hop>(), 16);
         assert_eq!(offset_of!(Hop, stamp_ns), 0);
         assert_eq!(offset_of!(Hop, role), 8);
+        assert_eq!(offset_of!(Hop, work_ns), 12);
         assert_eq!(size_of::<Header>(), 152);
         assert_eq!(align_of::<Header>(), 8);
         assert_eq!(offset_of!(Header, seq), 0);
@@ -263,6 +315,27 @@ mod tests {
         let d = Header::derive_from(&up, 1, NodeRole::Landmarks, 2);
         assert_eq!(d.hops().len(), 2);
         assert_eq!(d.hops[5], Hop::default());
+    }
+
+    #[test]
+    fn a_derived_hop_carries_its_publishers_work_and_keeps_the_upstream_ones() {
+        let up = Header::source(0, NodeRole::Scan, 100, 1_000);
+        assert_eq!(up.hops()[0].work_ns, 0, "a source's hop has no work");
+        // Woke at 1_400 for the scan published at 1_000, published at 1_900: 500 ns of work,
+        // so the transport's share of the 900 ns hop is 400 ns.
+        let lm = Header::derive_after_wake(&up, 1, NodeRole::Landmarks, 1_900, 1_400);
+        assert_eq!(lm.hops()[1].work_ns, 500);
+        let or = Header::derive_after_wake(&lm, 2, NodeRole::Orientation, 2_000, 2_000);
+        assert_eq!(or.hops()[1].work_ns, 500, "upstream hops are copied");
+        assert_eq!(or.hops()[2].work_ns, 1, "a measured work is at least 1 ns");
+        // Not measured: no wake-up, or one after the stamp (another clock).
+        assert_eq!(
+            Header::derive_from(&up, 1, NodeRole::Landmarks, 5).hops()[1].work_ns,
+            0
+        );
+        let other = Header::derive_after_wake(&up, 1, NodeRole::Landmarks, 5, 1_400);
+        assert_eq!(other.hops()[1].work_ns, 0);
+        assert_eq!(work_between(1, u64::MAX), u32::MAX);
     }
 
     #[test]

@@ -47,7 +47,7 @@ pub use enums::{
     AbortReason, CommandMode, HeadingQuality, HeadingSource, LandmarkStatus, LostReason,
     MissionCommandKind, MissionState, NodeRole, PrimitiveKind, SensorStatus, UnknownVariant,
 };
-pub use header::{Header, Hop, MAX_HOPS, monotonic_now_ns};
+pub use header::{Header, Hop, MAX_HOPS, monotonic_now_ns, work_between};
 pub use heading::HeadingEstimate;
 pub use landmark::LandmarkObservation;
 pub use mission::{MissionCommand, MissionStatus};

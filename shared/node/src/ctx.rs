@@ -47,7 +47,9 @@ impl Ctx {
         topic: &Topic<T>,
         role: NodeRole,
     ) -> Result<Outbox<T>, NodeError> {
-        Outbox::open(&self.node, topic, role)
+        // Work stamps need real time: a lockstep run's stamps are simulated.
+        let real = matches!(self.clock, RunClock::Monotonic(_));
+        Ok(Outbox::open(&self.node, topic, role)?.with_work_stamps(real))
     }
 
     /// Opens `topic` for receiving.

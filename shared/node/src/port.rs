@@ -39,6 +39,9 @@ pub struct Outbox<T: Sample> {
     name: &'static str,
     role: NodeRole,
     seq: u64,
+    /// Stamp each derived hop's work ([`lodestar_msgs::Hop::work_ns`]): the stamps are
+    /// `CLOCK_MONOTONIC`, as the wait loop's wake-up.
+    work_stamps: bool,
     port: Publisher<Ipc, T, ()>,
     fanout: Fanout,
     _channel: Channel<Ipc, T>,
@@ -53,7 +56,8 @@ pub(crate) fn prefix_of(node: &Node<Ipc>) -> Result<String, NodeError> {
 }
 
 impl<T: Sample> Outbox<T> {
-    /// Opens `topic` for publishing as `role`.
+    /// Opens `topic` for publishing as `role`. The stamps passed to its sends are taken to be
+    /// `CLOCK_MONOTONIC` (see [`Outbox::with_work_stamps`]).
     pub fn open(node: &Node<Ipc>, topic: &Topic<T>, role: NodeRole) -> Result<Self, NodeError> {
         let channel = open_channel(node, topic)?;
         let port = channel
@@ -67,6 +71,7 @@ impl<T: Sample> Outbox<T> {
             name: topic.name(),
             role,
             seq: 0,
+            work_stamps: true,
             port,
             fanout,
             _channel: channel,
@@ -83,11 +88,28 @@ impl<T: Sample> Outbox<T> {
         self.seq
     }
 
-    /// The header of the next sample: `stamp`, this outbox's `seq` and role, hop at `now_ns`.
+    /// Whether a derived sample's hop carries the publisher's work: the time from the thread's
+    /// wake-up in its wait loop ([`crate::waitloop::woke_ns`]) to the hop's stamp. On by
+    /// default; off when the stamps are not `CLOCK_MONOTONIC` (a lockstep run's simulated
+    /// clock: [`crate::Ctx::publish`] sets it from its clock).
+    pub fn with_work_stamps(mut self, on: bool) -> Self {
+        self.work_stamps = on;
+        self
+    }
+
+    /// The header of the next sample: `stamp`, this outbox's `seq` and role, hop at `now_ns`
+    /// (a derived one with the work since the thread's wake-up).
     fn header(&self, stamp: Stamp<'_>, now_ns: u64) -> Header {
         match stamp {
             Stamp::Source(source_ns) => Header::source(self.seq, self.role, source_ns, now_ns),
-            Stamp::Derived(up) => Header::derive_from(up, self.seq, self.role, now_ns),
+            Stamp::Derived(up) => {
+                let woke = if self.work_stamps {
+                    crate::waitloop::woke_ns()
+                } else {
+                    0
+                };
+                Header::derive_after_wake(up, self.seq, self.role, now_ns, woke)
+            }
         }
     }
 

@@ -32,9 +32,9 @@ use crate::sys::{self, SignalWake};
 use crate::wake::{Ipc, Wake, thread_wake};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// What the callback wants next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -245,12 +245,31 @@ impl<'a> WaitSet<'a> {
     }
 }
 
-/// The next grid point `start + k·period` after `now` (k ≥ 1).
-fn next_on_grid(start: Instant, period: Duration, now: Instant) -> Instant {
-    let behind = now.saturating_duration_since(start).as_nanos();
-    let p = period.as_nanos().max(1);
+/// `d` in nanoseconds (saturated).
+fn nanos(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
+}
+
+/// The next grid point `start + k·period` after `now` (k ≥ 1), `CLOCK_MONOTONIC` ns.
+fn next_on_grid(start: u64, period: Duration, now: u64) -> u64 {
+    let behind = now.saturating_sub(start);
+    let p = nanos(period).max(1);
     let k = behind / p + 1;
-    start + Duration::from_nanos((k * p).min(u64::MAX as u128) as u64)
+    start.saturating_add(k.saturating_mul(p))
+}
+
+thread_local! {
+    /// When this thread's [`run`] last woke (`CLOCK_MONOTONIC` ns; 0: never).
+    static WOKE_NS: Cell<u64> = const { Cell::new(0) };
+}
+
+/// When the calling thread's wait loop ([`run`]) last woke, `CLOCK_MONOTONIC` nanoseconds (0
+/// outside a loop): the start of its work on what it woke for. [`crate::Outbox::send`] stamps a
+/// derived sample's hop with the time since ([`lodestar_msgs::Hop::work_ns`]), so that a
+/// hop's latency splits into the transport's part (publish → the consumer's wake-up) and the
+/// consumer's own work. A sink reads it to stamp its own share.
+pub fn woke_ns() -> u64 {
+    WOKE_NS.with(Cell::get)
 }
 
 /// Runs the blocking loop on `ws` until a signal, the shutdown event, [`Flow::Stop`] or an error.
@@ -278,13 +297,14 @@ where
         None
     };
     let attachments = ws.attachments.borrow();
-    let start = Instant::now();
-    // When each deadline or interval is due next (None: a plain notification).
-    let mut due: Vec<Option<Instant>> = attachments
+    let start = lodestar_msgs::monotonic_now_ns();
+    // When each deadline or interval is due next, CLOCK_MONOTONIC ns (None: a plain
+    // notification).
+    let mut due: Vec<Option<u64>> = attachments
         .iter()
         .map(|k| match k {
             Kind::Notification(..) => None,
-            Kind::Deadline(_, d, _) | Kind::Interval(d) => Some(start + *d),
+            Kind::Deadline(_, d, _) | Kind::Interval(d) => Some(start.saturating_add(nanos(*d))),
         })
         .collect();
     // The first pass checks every listener: events may predate the loop.
@@ -308,7 +328,9 @@ where
             return Ok(LoopExit::Shutdown);
         }
         fired.clear();
-        let now = Instant::now();
+        // One clock reading per wake-up: the deadlines' "now" and the start of the work.
+        let now = lodestar_msgs::monotonic_now_ns();
+        WOKE_NS.with(|w| w.set(now));
         for (index, kind) in attachments.iter().enumerate() {
             let event = AttachmentId {
                 index,
@@ -323,7 +345,7 @@ where
                 Kind::Deadline(src, d, mask) => {
                     if ready & mask != 0 && take_events(src)? {
                         fired.push(event);
-                        due[index] = Some(now + *d);
+                        due[index] = Some(now.saturating_add(nanos(*d)));
                     } else if let Some(t) = due[index]
                         && now >= t
                     {
@@ -353,7 +375,7 @@ where
             .iter()
             .flatten()
             .min()
-            .map(|t| t.saturating_duration_since(Instant::now()));
+            .map(|t| Duration::from_nanos(t.saturating_sub(lodestar_msgs::monotonic_now_ns())));
         if timeout == Some(Duration::ZERO) {
             continue;
         }
@@ -565,6 +587,93 @@ mod tests {
         assert!(domain.shm_files().is_empty());
     }
 
+    /// A sample derived in a loop carries its publisher's work: from the loop's wake-up for the
+    /// input to the publish, exactly, here at least the 200 µs the echo spins; the rest of the
+    /// hop (the input's publish → that wake-up) is not negative. Outside a loop, and on an outbox
+    /// without work stamps, the work is "not measured" (0).
+    #[test]
+    fn a_derived_hop_carries_the_work_since_the_wake_up() {
+        use lodestar_msgs::monotonic_now_ns;
+        assert_eq!(woke_ns(), 0, "no loop ran on this thread");
+        let env = NodeEnv::standalone("ask");
+        let domain = env.domain.clone();
+        let ctx = Ctx::new(env).unwrap();
+        let mut ask = ctx.publish(&topics::COMMAND, NodeRole::Control).unwrap();
+        let answers = ctx.subscribe(&topics::HEADING).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel::<u64>();
+        let (release, released) = std::sync::mpsc::channel::<()>();
+        let mut eenv = NodeEnv::standalone("echo");
+        eenv.domain = domain.clone();
+        let echo = std::thread::spawn(move || {
+            let ctx = Ctx::new(eenv).unwrap();
+            let asks = ctx.subscribe(&topics::COMMAND).unwrap();
+            let mut answer = ctx
+                .publish(&topics::HEADING, NodeRole::Orientation)
+                .unwrap();
+            let ws = ctx.waitset().unwrap();
+            let _g = ws.attach_notification(&asks).unwrap();
+            tx.send(0).unwrap();
+            let mut done = false;
+            run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |_| {
+                while let Some(c) = asks.receive()? {
+                    let woke = woke_ns();
+                    while monotonic_now_ns() < woke + 200_000 {
+                        std::hint::spin_loop();
+                    }
+                    let now = monotonic_now_ns();
+                    answer.send(Stamp::Derived(&c.header), now, |h| h.set_theta(1.0, 0.0))?;
+                    tx.send(woke).unwrap();
+                    done = true;
+                }
+                Ok(if done { Flow::Stop } else { Flow::Continue })
+            })
+            .unwrap();
+            // The answer goes with its publisher: keep it until it was taken.
+            released.recv().unwrap();
+        });
+        rx.recv().unwrap();
+        let t0 = monotonic_now_ns();
+        let sent = ask.send(Stamp::Source(t0), t0, |c| c.v_m_s = 1.0).unwrap();
+        assert_eq!(sent.hops()[0].work_ns, 0, "a source's hop has no work");
+        let ws = ctx.waitset().unwrap();
+        let _g = ws.attach_notification(&answers).unwrap();
+        let mut got = None;
+        run::<NodeError>(&ctx.node, &ws, &Shutdown::callback_only(), |_| {
+            if let Some(h) = answers.receive()? {
+                got = Some(h.header);
+            }
+            Ok(if got.is_some() {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
+        })
+        .unwrap();
+        release.send(()).unwrap();
+        echo.join().unwrap();
+        let woke = rx.recv().unwrap();
+        let h = got.unwrap();
+        let (ask_hop, echo_hop) = (h.hops()[0], h.hops()[1]);
+        assert_eq!(ask_hop.work_ns, 0);
+        assert_eq!(u64::from(echo_hop.work_ns), echo_hop.stamp_ns - woke);
+        assert!(echo_hop.work_ns >= 200_000, "{}", echo_hop.work_ns);
+        assert!(woke >= ask_hop.stamp_ns, "the echo woke after the publish");
+        // An outbox without work stamps (a lockstep run's) leaves the work unmeasured.
+        let mut plain = ctx
+            .publish(&topics::HEADING, NodeRole::Orientation)
+            .unwrap()
+            .with_work_stamps(false);
+        let d = plain
+            .send(Stamp::Derived(&sent), monotonic_now_ns(), |_| {})
+            .unwrap();
+        assert_eq!(d.hops()[1].work_ns, 0);
+        let _ = _g;
+        drop(ws);
+        drop((plain, ask, answers, ctx));
+        domain.remove_all();
+        assert!(domain.shm_files().is_empty());
+    }
+
     /// An interval ticks while nothing else happens (and a zero period is refused).
     #[test]
     fn intervals_tick_while_nothing_else_happens() {
@@ -597,9 +706,9 @@ mod tests {
     /// was busy do not pile up.
     #[test]
     fn due_times_follow_the_period_grid() {
-        let s = std::time::Instant::now();
+        let s = lodestar_msgs::monotonic_now_ns();
         let p = Duration::from_millis(10);
-        let at = |ms: u64| s + Duration::from_millis(ms);
+        let at = |ms: u64| s + ms * 1_000_000;
         assert_eq!(next_on_grid(s, p, s), at(10), "due again one period later");
         assert_eq!(next_on_grid(s, p, at(9)), at(10));
         assert_eq!(
