@@ -456,18 +456,21 @@ impl GraphRun {
             pin,
             sched,
         } = shape;
-        json!({
+        let mut v = json!({
             "transport": "iceoryx2", "variant": "lodestar-graph", "rate_hz": rate.hz().unwrap_or(0.0),
             "beams": beams, "subscribers": subscribers, "pin": pin.label(), "sched": sched.label(),
             "hops": self.hops.len(),
             "samples": self.samples, "dropped": self.dropped, "sent": self.sent,
-            "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e,
-            "wakeup_ns": self.split.as_ref().map(|s| Summary::of(&s.wakeup)),
-            "work_ns": self.split.as_ref().map(|s| Summary::of(&s.work)),
-            "per_hop_ns": self.hops,
+            "achieved_rate_hz": self.achieved_hz, "e2e_ns": self.e2e, "per_hop_ns": self.hops,
             "fanout_ns": self.fanout, "cpu": self.cpu.as_ref().map(CpuStats::json),
             "loadavg": self.loadavg, "rounds": self.rounds,
-        })
+        });
+        // As the UDS run's: present only when measured.
+        if let (Some(s), Some(obj)) = (&self.split, v.as_object_mut()) {
+            obj.insert("wakeup_ns".into(), json!(Summary::of(&s.wakeup)));
+            obj.insert("work_ns".into(), json!(Summary::of(&s.work)));
+        }
+        v
     }
 }
 
@@ -1338,7 +1341,19 @@ mod tests {
             pin: Pin::Same,
             sched: Sched::Other,
         });
-        assert!(json["wakeup_ns"].is_null() && json["per_hop_ns"][0].get("wakeup_ns").is_none());
+        assert!(
+            json.get("wakeup_ns").is_none() && json["per_hop_ns"][0].get("wakeup_ns").is_none()
+        );
+        let shape = Shape {
+            rate: Rate::Hz(1000.0),
+            beams: 1024,
+            subscribers: 1,
+            pin: Pin::Same,
+            sched: Sched::Other,
+        };
+        let j = both.json(shape);
+        assert_eq!(j["wakeup_ns"]["count"], 100, "{j}");
+        assert_eq!(j["per_hop_ns"][3]["work_ns"]["p50"], 1_200, "{j}");
     }
 
     #[test]
