@@ -467,8 +467,9 @@ impl GraphRun {
         });
         // As the UDS run's: present only when measured.
         if let (Some(s), Some(obj)) = (&self.split, v.as_object_mut()) {
-            obj.insert("wakeup_ns".into(), json!(Summary::of(&s.wakeup)));
-            obj.insert("work_ns".into(), json!(Summary::of(&s.work)));
+            let (wakeup, work) = s.summaries();
+            obj.insert("wakeup_ns".into(), json!(wakeup));
+            obj.insert("work_ns".into(), json!(work));
         }
         v
     }
@@ -535,14 +536,14 @@ fn merge_graph(rounds: &[GraphRound]) -> anyhow::Result<GraphRun> {
         bail!("no graph rounds");
     };
     let mut e2e = new_histogram();
-    let mut split = rounds.first().and_then(|r| r.split.clone());
+    let mut split = rounds[0].split.clone();
+    for r in &rounds[1..] {
+        merge_split(&mut split, r.split.as_ref())?;
+    }
     let mut cpu: Option<CpuStats> = None;
     let (mut samples, mut dropped, mut sent, mut intervals, mut span_ns) = (0, 0, 0, 0, 0);
-    for (k, r) in rounds.iter().enumerate() {
+    for r in rounds {
         e2e.add(&r.e2e)?;
-        if k > 0 {
-            merge_split(&mut split, r.split.as_ref())?;
-        }
         samples += r.samples;
         dropped += r.dropped;
         sent += r.sent;
@@ -1046,10 +1047,7 @@ fn print_table(
             row("  work", pick(&work));
         }
     };
-    let g_split = g
-        .split
-        .as_ref()
-        .map(|s| (Summary::of(&s.wakeup), Summary::of(&s.work)));
+    let g_split = g.split.as_ref().map(Split::summaries);
     row("lodestar", gv);
     split_rows(g_split);
     if graph_only {

@@ -121,15 +121,8 @@ impl Recorder {
         for (d, h) in r[1..].iter_mut().zip(hops) {
             *d = h.stamp_ns;
         }
-        let mut w = [0u64; lodestar_msgs::MAX_HOPS];
-        for (k, d) in w.iter_mut().enumerate().take(hops.len()) {
-            *d = match hops.get(k + 1) {
-                Some(next) => u64::from(next.work_ns),
-                None => u64::from(lodestar_msgs::work_between(woke_ns, receipt_ns)),
-            };
-        }
         self.records.push(r);
-        self.works.push(w);
+        self.works.push(cmd.header.link_works(woke_ns, receipt_ns));
     }
 
     /// `{"roles": [..], "records": [[receipt, hop0, ..], ..], "work_ns": [[link0, ..], ..]}`

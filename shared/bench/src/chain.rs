@@ -331,7 +331,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainResult, ChainError> {
         let mut breakdown = Breakdown::new(cfg.hops);
         let (mut first, mut last) = (u64::MAX, 0u64);
         for r in measured {
-            if breakdown.add(r.hops(), r.recv_ns, &r.consumer_works()) {
+            if breakdown.add(r.hops(), r.recv_ns, r.link_works()) {
                 first = first.min(r.recv_ns);
                 last = last.max(r.recv_ns);
             }

@@ -72,6 +72,11 @@ impl Split {
         }
     }
 
+    /// The percentiles of the wake-ups and of the work.
+    pub fn summaries(&self) -> (Summary, Summary) {
+        (Summary::of(&self.wakeup), Summary::of(&self.work))
+    }
+
     /// Adds `other`'s samples.
     pub fn add(&mut self, other: &Split) -> Result<(), hdrhistogram::AdditionError> {
         self.wakeup.add(&other.wakeup)?;
@@ -138,8 +143,7 @@ impl HopStats {
 
     /// With the hop's split into wake-up and work (`None`: not measured).
     pub fn with_split(mut self, split: Option<Split>) -> Self {
-        self.wakeup_ns = split.as_ref().map(|s| Summary::of(&s.wakeup));
-        self.work_ns = split.as_ref().map(|s| Summary::of(&s.work));
+        (self.wakeup_ns, self.work_ns) = split.as_ref().map(Split::summaries).unzip();
         self.split = split;
         self
     }
@@ -315,8 +319,7 @@ pub struct ChainResult {
 impl ChainResult {
     /// Sets the end-to-end split and its summaries.
     pub fn set_split(&mut self, split: Option<Split>) {
-        self.wakeup_ns = split.as_ref().map(|s| Summary::of(&s.wakeup));
-        self.work_ns = split.as_ref().map(|s| Summary::of(&s.work));
+        (self.wakeup_ns, self.work_ns) = split.as_ref().map(Split::summaries).unzip();
         self.e2e_split = split;
     }
 }

@@ -216,8 +216,8 @@ pub struct StageReport {
     pub lost_wakeups: u64,
 }
 
-/// One received sample at a sink: the source stamp, the publish stamps, each hop's work, the
-/// sink's wake-up and the receipt.
+/// One received sample at a sink: the source stamp, the publish stamps, the receipt and each
+/// link's consumer work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Record {
     /// `Header::source_stamp_ns`.
@@ -228,14 +228,12 @@ pub struct Record {
     pub hops: [u64; MAX_HOPS],
     /// `CLOCK_MONOTONIC` when the sink had the sample (after receive / decode).
     pub recv_ns: u64,
-    /// Each hop's [`Hop::work_ns`](lodestar_msgs::Hop::work_ns), oldest first.
+    /// Each link's consumer work ([`Header::link_works`]; 0: not measured).
     pub works: [u64; MAX_HOPS],
-    /// `CLOCK_MONOTONIC` when the sink woke for the sample (0: not measured).
-    pub woke_ns: u64,
 }
 
 /// u64 words per [`Record`] in a record file.
-pub const RECORD_WORDS: usize = 4 + 2 * MAX_HOPS;
+pub const RECORD_WORDS: usize = 3 + 2 * MAX_HOPS;
 
 impl Record {
     fn to_words(self) -> [u64; RECORD_WORDS] {
@@ -244,22 +242,8 @@ impl Record {
         w[1] = self.hop_count;
         w[2..2 + MAX_HOPS].copy_from_slice(&self.hops);
         w[2 + MAX_HOPS..2 + 2 * MAX_HOPS].copy_from_slice(&self.works);
-        w[2 + 2 * MAX_HOPS] = self.woke_ns;
         w[RECORD_WORDS - 1] = self.recv_ns;
         w
-    }
-
-    /// The work of each link's consumer, for [`Breakdown::add`](crate::report::Breakdown::add):
-    /// the next hop's work, and for the last link the sink's, from its wake-up to the receipt
-    /// (0: not measured).
-    pub fn consumer_works(&self) -> Vec<u64> {
-        let n = self.hops().len();
-        (0..n)
-            .map(|k| match self.works.get(k + 1) {
-                Some(&w) if k + 1 < n => w,
-                _ => u64::from(lodestar_msgs::work_between(self.woke_ns, self.recv_ns)),
-            })
-            .collect()
     }
 
     /// Parses a record file (little-endian u64 words); a truncated tail is ignored.
@@ -283,7 +267,6 @@ impl Record {
                     hops,
                     recv_ns: w[RECORD_WORDS - 1],
                     works,
-                    woke_ns: w[2 + 2 * MAX_HOPS],
                 }
             })
             .collect()
@@ -292,6 +275,12 @@ impl Record {
     /// The valid publish stamps.
     pub fn hops(&self) -> &[u64] {
         &self.hops[..(self.hop_count as usize).min(MAX_HOPS)]
+    }
+
+    /// The work of each link's consumer, one per publish stamp (for
+    /// [`Breakdown::add`](crate::report::Breakdown::add)).
+    pub fn link_works(&self) -> &[u64] {
+        &self.works[..self.hops().len()]
     }
 }
 
@@ -334,14 +323,12 @@ impl Recorder {
         self.last_source_ns = h.source_stamp_ns;
         let mut prev = h.source_stamp_ns;
         let mut hops = [0u64; MAX_HOPS];
-        let mut works = [0u64; MAX_HOPS];
         for (i, hop) in h.hops().iter().enumerate() {
             if hop.stamp_ns < prev {
                 self.report.stamps_monotonic = false;
             }
             prev = hop.stamp_ns;
             hops[i] = hop.stamp_ns;
-            works[i] = u64::from(hop.work_ns);
         }
         if recv_ns < prev {
             self.report.stamps_monotonic = false;
@@ -352,8 +339,7 @@ impl Recorder {
                 hop_count: h.hops().len() as u64,
                 hops,
                 recv_ns,
-                works,
-                woke_ns,
+                works: h.link_works(woke_ns, recv_ns),
             });
         } else {
             self.report.records_lost += 1;
@@ -673,28 +659,31 @@ mod tests {
         assert_eq!(recs.len(), 1);
         assert_eq!(recs[0].hops(), [110]);
         assert_eq!(recs[0].recv_ns, 120);
-        assert_eq!(recs[0].woke_ns, 115);
-        assert_eq!(recs[0].consumer_works(), [5], "the sink's own share");
+        assert_eq!(
+            recs[0].link_works(),
+            [5],
+            "the sink's own share, from its wake-up"
+        );
         assert!(Record::parse_file(&[1, 2, 3]).is_empty());
     }
 
-    /// Each link's consumer work: the next hop's stamped work, the sink's from its wake-up.
+    /// Each link's consumer work, through the record file: the next hop's stamped work, the
+    /// sink's from its wake-up (not measured without one).
     #[test]
     fn a_record_gives_each_links_consumer_work() {
         let src = Header::source(1, NodeRole::Scan, 100, 110);
         let lm = Header::derive_after_wake(&src, 1, NodeRole::Landmarks, 150, 140);
-        let mut r = Recorder::new("motor".into(), 1);
+        let mut r = Recorder::new("motor".into(), 2);
         assert!(!r.record(&lm, 170, 160));
+        let src2 = Header::source(2, NodeRole::Scan, 200, 210);
+        let later = Header::derive_after_wake(&src2, 2, NodeRole::Landmarks, 250, 240);
+        assert!(!r.record(&later, 170, 0));
         let path = std::env::temp_dir().join(format!("rec-work-{}.bin", std::process::id()));
         r.finish(&path).unwrap();
         let recs = Record::parse_file(&std::fs::read(&path).unwrap());
         std::fs::remove_file(&path).unwrap();
         assert_eq!(recs[0].hops(), [110, 150]);
-        assert_eq!(recs[0].consumer_works(), [10, 10]);
-        let unmeasured = Record {
-            woke_ns: 0,
-            ..recs[0]
-        };
-        assert_eq!(unmeasured.consumer_works(), [10, 0]);
+        assert_eq!(recs[0].link_works(), [10, 10]);
+        assert_eq!(recs[1].link_works(), [10, 0]);
     }
 }

@@ -178,6 +178,23 @@ impl Header {
         }
     }
 
+    /// The work of each link's consumer, for a sample that reached a sink which woke for it at
+    /// `woke_ns` and had it at `receipt_ns`: link `k` (hop `k`'s publisher → the next stage)
+    /// is the next hop's [`Hop::work_ns`], the last link the sink's own
+    /// ([`work_between`]`(woke_ns, receipt_ns)`). Entries beyond the hops are 0, as is a work
+    /// not measured.
+    pub fn link_works(&self, woke_ns: u64, receipt_ns: u64) -> [u64; MAX_HOPS] {
+        let hops = self.hops();
+        let mut w = [0u64; MAX_HOPS];
+        for (k, d) in w.iter_mut().enumerate().take(hops.len()) {
+            *d = match hops.get(k + 1) {
+                Some(next) => u64::from(next.work_ns),
+                None => u64::from(work_between(woke_ns, receipt_ns)),
+            };
+        }
+        w
+    }
+
     /// The valid hops, oldest first (robust to a corrupt `hop_count`).
     pub fn hops(&self) -> &[Hop] {
         &self.hops[..(self.hop_count as usize).min(MAX_HOPS)]
@@ -336,6 +353,10 @@ mod tests {
         let other = Header::derive_after_wake(&up, 1, NodeRole::Landmarks, 5, 1_400);
         assert_eq!(other.hops()[1].work_ns, 0);
         assert_eq!(work_between(1, u64::MAX), u32::MAX);
+        // Per link: the next hop's work, the sink's own for the last (0 without its wake-up).
+        assert_eq!(or.link_works(2_100, 2_400)[..3], [500, 1, 300]);
+        assert_eq!(or.link_works(0, 2_400)[..3], [500, 1, 0]);
+        assert_eq!(or.link_works(2_100, 2_400)[3..], [0; MAX_HOPS - 3]);
     }
 
     #[test]
